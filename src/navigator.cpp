@@ -149,6 +149,7 @@ class Engine {
       process_pending(s.time);
       epoch_.time = s.time;
       if (!initialized_) {
+        derive_pending_ = false;
         epoch_.status = NavStatus::Uninitialized;
         emit();
         return;
@@ -235,7 +236,10 @@ class Engine {
     pending_.push_back(fx);
   }
 
-  const NavEpoch& current() const { return epoch_; }
+  const NavEpoch& current() const {
+    derive_now();
+    return epoch_;
+  }
   bool initialized() const { return initialized_; }
   NavSummary summary() const {
     NavSummary s = sum_;
@@ -251,7 +255,11 @@ class Engine {
       for (int j = 0; j < N; ++j) v[i * N + j] = hyps_[best_].f.ekf.P(i, j);
     return v;
   }
-  void on_epoch(std::function<void(const NavEpoch&)> cb) { cb_ = std::move(cb); }
+  void on_epoch(std::function<void(const NavEpoch&)> cb, NavEpochSelect sel) {
+    cb_ = std::move(cb);
+    sel_ = sel;
+    next_out_ = -1e300;
+  }
   void set_recorder(StepRecorder<N>* r) {
     recorder_ = r;
     if (!r)
@@ -455,6 +463,7 @@ class Engine {
       if (std::isfinite(record_time)) {
         nis_hist_.emplace_back(record_time, r.nis);
         while (!nis_hist_.empty() && nis_hist_.front().first < record_time - cfg_.hd_nis_window_s) nis_hist_.pop_front();
+        update_nis_mean();
       }
     }
     // The roll violation is correlated in distance, not time: at a standstill every update would repeat the same
@@ -466,24 +475,21 @@ class Engine {
   /// Quiet IMU over the window and a speed near zero (GNSS fix within 2 s, else the estimate).
   void update_stationary(const ImuSample& s) {
     stat_win_.push_back(s);
-    while (!stat_win_.empty() && stat_win_.front().time < s.time - cfg_.stat_window_s) stat_win_.pop_front();
+    stat_add(s, 1.0);
+    while (!stat_win_.empty() && stat_win_.front().time < s.time - cfg_.stat_window_s) {
+      stat_add(stat_win_.front(), -1.0);
+      stat_win_.pop_front();
+    }
+    // Once per window length the sums are recomputed exactly about a fresh reference: no rounding accumulates.
+    if (++stat_since_exact_ >= std::max<std::size_t>(16, stat_win_.size())) stat_recompute();
     stationary_ = false;
     if (!cfg_.stationary_enabled || handling_ || stat_win_.size() < 3 ||
         stat_win_.back().time - stat_win_.front().time < 0.9 * cfg_.stat_window_s)
       return;
-    Vec3 mf = Vec3::Zero(), mw = Vec3::Zero();
-    for (const auto& x : stat_win_) {
-      mf += x.f_is_s;
-      mw += x.omega_is_s;
-    }
     const double n = static_cast<double>(stat_win_.size());
-    mf /= n;
-    mw /= n;
-    Vec3 vf = Vec3::Zero(), vw = Vec3::Zero();
-    for (const auto& x : stat_win_) {
-      vf += (x.f_is_s - mf).cwiseAbs2();
-      vw += (x.omega_is_s - mw).cwiseAbs2();
-    }
+    const Vec3 mf = stat_ref_f_ + stat_s1f_ / n, mw = stat_ref_w_ + stat_s1w_ / n;
+    const Vec3 vf = (stat_s2f_ - stat_s1f_.cwiseAbs2() / n).cwiseMax(0.0);
+    const Vec3 vw = (stat_s2w_ - stat_s1w_.cwiseAbs2() / n).cwiseMax(0.0);
     const double sf = std::sqrt(vf.maxCoeff() / (n - 1.0)), sw = std::sqrt(vw.maxCoeff() / (n - 1.0));
     // The newest sample must fit too, so that the car driving off ends the standstill at once.
     const bool now = ((s.f_is_s - mf).cwiseAbs().maxCoeff() < 4.0 * cfg_.stat_acc_sd) &&
@@ -493,6 +499,26 @@ class Engine {
     if (s.time - last_fix_speed_time_ <= 2.0) speed = last_fix_speed_;
     if (!std::isfinite(speed) && best_ >= 0) speed = hyps_[best_].f.x.nav.v_ts_t.template head<2>().norm();
     stationary_ = std::isfinite(speed) && speed < cfg_.stat_max_speed;
+  }
+  /// The window's mean and variance in O(1) per sample: sums of (x - ref) and (x - ref)^2 per axis, with the
+  /// reference (a sample of the window) close to the data so that the variance does not cancel catastrophically.
+  void stat_add(const ImuSample& x, double sign) {
+    const Vec3 df = x.f_is_s - stat_ref_f_, dw = x.omega_is_s - stat_ref_w_;
+    stat_s1f_ += sign * df;
+    stat_s2f_ += sign * df.cwiseAbs2();
+    stat_s1w_ += sign * dw;
+    stat_s2w_ += sign * dw.cwiseAbs2();
+  }
+  void stat_recompute() {
+    stat_since_exact_ = 0;
+    stat_s1f_.setZero();
+    stat_s2f_.setZero();
+    stat_s1w_.setZero();
+    stat_s2w_.setZero();
+    if (stat_win_.empty()) return;
+    stat_ref_f_ = stat_win_.back().f_is_s;
+    stat_ref_w_ = stat_win_.back().omega_is_s;
+    for (const auto& x : stat_win_) stat_add(x, 1.0);
   }
   void count_stationary(double dt) { stationary_time_ = stationary_ ? stationary_time_ + dt : 0.0; }
 
@@ -510,7 +536,17 @@ class Engine {
     Phi.template block<3, 3>(L::R, L::V) = Mat3::Identity() * dt;
     VecN q = qc_ * dt;
     q.template segment<3>(L::PSI).setZero();
-    f.ekf.predict(Phi, MatN(q.asDiagonal()));
+    if (f.dense_reference) {
+      f.ekf.predict(Phi, MatN(q.asDiagonal()));
+    } else {
+      // Phi = I + dt E_RV: Phi P Phi^T adds dt x (rows V) to rows R, then dt x (columns V) to columns R. The rows
+      // R are then copied from the columns R, so P stays exactly symmetric.
+      MatN& P = f.ekf.P;
+      P.template middleRows<3>(L::R) += dt * P.template middleRows<3>(L::V);
+      P.template middleCols<3>(L::R) += dt * P.template middleCols<3>(L::V);
+      P.template middleRows<3>(L::R) = P.template middleCols<3>(L::R).transpose();
+      P.diagonal() += q;
+    }
     ++f.epochs;
     if (f.recorder) f.recorder->on_predict(last_.time + dt, f.x, f.ekf.P, Phi);
   }
@@ -549,7 +585,37 @@ class Engine {
     const Vec3 f_t = fb.x.nav.C_t_s * (s.f_is_s - fb.x.b_a);
     det_.push_back({s.time, w_t, f_t});
     const double T = cfg_.hd_smooth_s;
-    while (!det_.empty() && det_.front().t < s.time - 2.0 * T) det_.pop_front();
+    // Running sums over the last T (w1, f1; n1 samples) and the T before it (w0; n0): O(1) per epoch. The
+    // oldest recent sample moves to the older part when it ages past T; samples older than 2T leave.
+    det_w1_ += w_t;
+    det_f1_ += f_t;
+    ++det_n1_;
+    while (det_n1_ > 0 && !(det_[det_n0_].t > s.time - T)) {
+      const DetSample& d = det_[det_n0_];
+      det_w1_ -= d.w;
+      det_f1_ -= d.f;
+      det_w0_ += d.w;
+      --det_n1_;
+      ++det_n0_;
+    }
+    while (!det_.empty() && det_.front().t < s.time - 2.0 * T) {
+      det_w0_ -= det_.front().w;
+      --det_n0_;
+      det_.pop_front();
+    }
+    if (++det_since_exact_ >= 256) {  // exact recomputation now and then: no rounding accumulates
+      det_since_exact_ = 0;
+      det_w1_.setZero();
+      det_f1_.setZero();
+      det_w0_.setZero();
+      for (std::size_t i = 0; i < det_.size(); ++i) {
+        if (static_cast<int>(i) < det_n0_) det_w0_ += det_[i].w;
+        else {
+          det_w1_ += det_[i].w;
+          det_f1_ += det_[i].f;
+        }
+      }
+    }
     // The horizontal rotation accumulated over 4 smoothing windows: the same angle (rate_h * smooth_s) over a longer
     // time catches a pick-up that starts slowly, while the car's suspension, oscillating about its mean, does not
     // accumulate one.
@@ -559,29 +625,13 @@ class Engine {
       tilt_sum_ -= tilt_.front().second;
       tilt_.pop_front();
     }
-    Vec3 w1 = Vec3::Zero(), f1 = Vec3::Zero(), w0 = Vec3::Zero();
-    int n1 = 0, n0 = 0;
-    for (const auto& d : det_) {
-      if (d.t > s.time - T) {
-        w1 += d.w;
-        f1 += d.f;
-        ++n1;
-      } else {
-        w0 += d.w;
-        ++n0;
-      }
-    }
-    w1 /= n1;
-    f1 /= n1;
+    const int n1 = det_n1_, n0 = det_n0_;
+    const Vec3 w1 = det_w1_ / n1, f1 = det_f1_ / n1, w0 = det_w0_;
     const double g = earth::gravity_t(fb.x.nav.lat, fb.x.nav.h).z();
     const double rate_h = w1.head<2>().norm(), rate_v = std::abs(w1.z());
     const double acc_v = std::abs(f1.z() + g), acc_h = f1.head<2>().norm();
     const double yaw_acc = n0 > 0 ? std::abs(w1.z() - w0.z() / n0) / T : 0.0;
-    double nis = 0.0;
-    if (!nis_hist_.empty() && nis_hist_.back().first - nis_hist_.front().first >= 0.5 * cfg_.hd_nis_window_s) {
-      for (const auto& x : nis_hist_) nis += x.second;
-      nis /= static_cast<double>(nis_hist_.size());
-    }
+    const double nis = nis_mean_;
     // Thresholds above the sensor noise of the averages: 3 SDs of the white noise of one sample (the configured
     // random walks over this dt) over the n1 averaged samples.
     const double sw = 3.0 * cfg_.gyro_arw / std::sqrt(dt * n1), sf = 3.0 * cfg_.acc_vrw / std::sqrt(dt * n1);
@@ -609,11 +659,22 @@ class Engine {
     if (s.time - quiet_since_ >= cfg_.hd_settle_s) try_reinit(s.time);
   }
 
+  /// The mean NHC NIS over the window once it spans half of hd_nis_window_s (0 before): recomputed at each
+  /// pseudo-observation (20 Hz), read at every epoch.
+  void update_nis_mean() {
+    nis_mean_ = 0.0;
+    if (!nis_hist_.empty() && nis_hist_.back().first - nis_hist_.front().first >= 0.5 * cfg_.hd_nis_window_s) {
+      for (const auto& x : nis_hist_) nis_mean_ += x.second;
+      nis_mean_ /= static_cast<double>(nis_hist_.size());
+    }
+  }
+
   void start_handling(const char* trigger, double t) {
     handling_ = true;
     quiet_since_ = kNaN;
     hd_dist_ = 0.0;
     nis_hist_.clear();
+    nis_mean_ = 0.0;
     // The oldest snapshot (about 1.5 s before detection) holds the vehicle attitude before the phone moved.
     pre_C_t_b_.clear();
     pre_P_tb_.clear();
@@ -694,6 +755,7 @@ class Engine {
     handling_ = false;
     quiet_since_ = kNaN;
     nis_hist_.clear();
+    nis_mean_ = 0.0;
     tilt_.clear();
     tilt_sum_.setZero();
   }
@@ -775,7 +837,9 @@ class Engine {
       // Also without emit (a late fix updated this epoch again): the recorder keeps the last posterior.
       recorder_->on_epoch_end(epoch_.time, f.x, f.ekf.P);
     }
-    fill_epoch(f);
+    // The derived outputs (Euler angles, SDs, eq. 17, vehicle dynamics) are computed only for epochs that are
+    // handed out (emit or current()): at 100 Hz with 10 Hz output they were most of the navigator's cost.
+    derive_pending_ = true;
     epoch_.hypothesis = bank_running_ ? best_ : winner_index_;
     epoch_.hypothesis_weight = weights_[best_];
     if (handling_) {
@@ -788,9 +852,8 @@ class Engine {
         // The rotation's own uncertainty (largest principal SD of Cov(dpsi_sb)), not the Euler angles' SDs:
         // those diverge at the mount's gimbal lock (a phone standing upright, mount pitch +-90 deg), where a
         // well-known mount would otherwise never count as converged.
-        Eigen::SelfAdjointEigenSolver<Mat3> es;
-        es.computeDirect(epoch_.cov_psi_sb, Eigen::EigenvaluesOnly);
-        conv = std::sqrt(std::max(0.0, es.eigenvalues().maxCoeff())) < cfg_.mount_converged_sd;
+        conv = max_eigenvalue_below(f.ekf.P.template block<3, 3>(L::MNT, L::MNT),
+                                    cfg_.mount_converged_sd * cfg_.mount_converged_sd);
       }
       if (conv && !std::isfinite(sum_.mount_converged_time)) sum_.mount_converged_time = epoch_.time;
       epoch_.status = conv ? NavStatus::Nav : NavStatus::Aligning;
@@ -798,10 +861,35 @@ class Engine {
     if (do_emit) emit();
   }
 
-  void fill_epoch(const Filter<L>& f) { derive_epoch_outputs(f.x, f.ekf.P, last_, epoch_); }
+  /// lambda_max(S) < thr for a symmetric 3x3 S  <=>  thr I - S positive definite (Sylvester: leading minors > 0).
+  /// No eigen-decomposition (its trigonometry cost more than the rest of the status logic).
+  static bool max_eigenvalue_below(const Mat3& S, double thr) {
+    const Mat3 A = thr * Mat3::Identity() - S;
+    if (!(A(0, 0) > 0.0)) return false;
+    if (!(A(0, 0) * A(1, 1) - A(0, 1) * A(1, 0) > 0.0)) return false;
+    return A.determinant() > 0.0;
+  }
+
+  void derive_now() const {
+    if (!derive_pending_) return;
+    derive_pending_ = false;
+    const Filter<L>& f = hyps_[best_].f;
+    derive_epoch_outputs(f.x, f.ekf.P, last_, epoch_);
+  }
+
+  bool selected() {
+    if (!sel_.keep_uninitialized && epoch_.status == NavStatus::Uninitialized) return false;
+    if (sel_.period_s > 0.0) {
+      if (epoch_.time + 1e-9 < next_out_) return false;
+      next_out_ = (std::floor(epoch_.time / sel_.period_s + 1e-9) + 1.0) * sel_.period_s;
+    }
+    return true;
+  }
 
   void emit() {
-    if (cb_) cb_(epoch_);
+    if (!cb_ || !selected()) return;
+    derive_now();
+    cb_(epoch_);
   }
 
   FilterConfig cfg_;
@@ -811,6 +899,9 @@ class Engine {
 
   // stationary detector
   std::deque<ImuSample> stat_win_;
+  Vec3 stat_ref_f_ = Vec3::Zero(), stat_ref_w_ = Vec3::Zero();  // stat_add's reference
+  Vec3 stat_s1f_ = Vec3::Zero(), stat_s2f_ = Vec3::Zero(), stat_s1w_ = Vec3::Zero(), stat_s2w_ = Vec3::Zero();
+  std::size_t stat_since_exact_ = 0;
   bool stationary_ = false;
   double stationary_time_ = 0.0;  // s since the standstill began
   double last_fix_speed_ = kNaN, last_fix_speed_time_ = -1e300;
@@ -824,6 +915,10 @@ class Engine {
     std::vector<Mat3> C_t_b, P_tb;
   };
   std::deque<DetSample> det_;
+  Vec3 det_w1_ = Vec3::Zero(), det_f1_ = Vec3::Zero(), det_w0_ = Vec3::Zero();  // sums, see update_handling
+  int det_n1_ = 0, det_n0_ = 0;  // det_[0, n0) are older than T, det_[n0, n0 + n1) within T
+  int det_since_exact_ = 0;
+  double nis_mean_ = 0.0;
   std::deque<std::pair<double, Eigen::Vector2d>> tilt_;  // (time, horizontal rotation increment) over 4 windows
   Eigen::Vector2d tilt_sum_ = Eigen::Vector2d::Zero();
   std::deque<std::pair<double, double>> nis_hist_;  // (time, NHC NIS) of the single filter
@@ -853,9 +948,12 @@ class Engine {
   double bank_paused_ = 0.0;  // s of standstill while the bank ran
   int epochs_since_renorm_ = 0;
 
-  NavEpoch epoch_;
+  mutable NavEpoch epoch_;
+  mutable bool derive_pending_ = false;  // epoch_'s derived outputs are stale (derive_now)
   NavSummary sum_;
   std::function<void(const NavEpoch&)> cb_;
+  NavEpochSelect sel_;
+  double next_out_ = -1e300;
   StepRecorder<N>* recorder_ = nullptr;
 };
 
@@ -908,9 +1006,9 @@ void Navigator::set_recorder(StepRecorder<18>* r) {
 void Navigator::set_recorder(StepRecorder<15>* r) {
   if (auto* b = std::get_if<2>(&impl_->engine)) b->set_recorder(r);
 }
-void Navigator::on_epoch(std::function<void(const NavEpoch&)> cb) {
-  if (auto* a = std::get_if<1>(&impl_->engine)) a->on_epoch(std::move(cb));
-  else std::get<2>(impl_->engine).on_epoch(std::move(cb));
+void Navigator::on_epoch(std::function<void(const NavEpoch&)> cb, EpochSelect sel) {
+  if (auto* a = std::get_if<1>(&impl_->engine)) a->on_epoch(std::move(cb), sel);
+  else std::get<2>(impl_->engine).on_epoch(std::move(cb), sel);
 }
 
 }  // namespace phonenav

@@ -104,6 +104,13 @@ struct NavSummary {
   double first_imu_time = kNaN, last_imu_time = kNaN, first_gnss_time = kNaN, last_gnss_time = kNaN;
 };
 
+/// Which epochs reach Navigator::on_epoch's callback. Epochs not selected skip the derived outputs (Euler angles,
+/// SDs, eq. 17, vehicle dynamics), the larger part of an epoch's cost at 100 Hz; current() still derives on demand.
+struct NavEpochSelect {
+  double period_s = 0.0;           // > 0: the first epoch at or after each multiple of the period (decimation)
+  bool keep_uninitialized = true;  // false: no Uninitialized epochs
+};
+
 class Navigator {
  public:
   explicit Navigator(const FilterConfig& cfg = default_config());
@@ -125,8 +132,10 @@ class Navigator {
   std::vector<double> covariance() const;
   int state_dim() const;
 
-  /// Called after every processed IMU epoch (also before initialization, with status Uninitialized).
-  void on_epoch(std::function<void(const NavEpoch&)> cb);
+  using EpochSelect = NavEpochSelect;
+  /// Called after every processed IMU epoch (also before initialization, with status Uninitialized), or only the
+  /// selected ones.
+  void on_epoch(std::function<void(const NavEpoch&)> cb, EpochSelect sel = {});
 
   /// Attaches a recorder to the filter once there is a single one (the bank's winner, or a forced hypothesis);
   /// pass nullptr to detach. on_epoch_end is called at every epoch end, also after a late fix updated an epoch

@@ -4,7 +4,6 @@
 // sink is given. `ImuSource` is anything with `bool next(ImuSample&)` (false at the end).
 #pragma once
 
-#include <cmath>
 #include <functional>
 
 #include "phonenav/run.hpp"
@@ -17,17 +16,14 @@ RunResult run_filter_stream(ImuSource& imu, const GnssSeries& gnss, const Filter
   RunResult out;
   Navigator nav(cfg);
   InputCheck check(opt.check);
-  double next_out = -1e300;
   const double period = opt.output_rate_hz > 0.0 ? 1.0 / opt.output_rate_hz : 0.0;
-  nav.on_epoch([&](const NavEpoch& e) {
-    if (!opt.keep_uninitialized && e.status == NavStatus::Uninitialized) return;
-    if (period > 0.0) {
-      if (e.time + 1e-9 < next_out) return;
-      next_out = (std::floor(e.time / period + 1e-9) + 1.0) * period;
-    }
-    if (sink) sink(e);
-    else out.epochs.push_back(e);
-  });
+  // The navigator decimates (so the epochs it skips cost no derived outputs).
+  nav.on_epoch(
+      [&](const NavEpoch& e) {
+        if (sink) sink(e);
+        else out.epochs.push_back(e);
+      },
+      Navigator::EpochSelect{period, opt.keep_uninitialized});
   if constexpr (requires { imu.size_hint(); }) {
     if (!sink) out.epochs.reserve(period > 0.0 ? 1024 : imu.size_hint());
   }
