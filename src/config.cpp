@@ -34,6 +34,7 @@ const std::vector<Key>& keys() {
       {"gyro_bias_rw_deg_s_sqrt_s", &FilterConfig::gyro_bias_rw, kDeg, "gyro bias driving noise, deg/s/sqrt(s)", "imu"},
       {"acc_bias_tau_s", &FilterConfig::acc_bias_tau, 1.0, "accelerometer bias correlation time (gauss_markov), s", "imu"},
       {"gyro_bias_tau_s", &FilterConfig::gyro_bias_tau, 1.0, "gyro bias correlation time (gauss_markov), s", "imu"},
+      {"cov_rate_hz", &FilterConfig::cov_rate_hz, 1.0, "covariance propagated at most this often (every IMU interval is still mechanized; spans of whole intervals), Hz; 0 = at every IMU interval", "imu"},
       {"mount_rw_deg_sqrt_s", &FilterConfig::mount_rw, kDeg, "random walk of the phone-to-vehicle rotation, deg/sqrt(s)", "imu"},
       {"pos_sd_h_m", &FilterConfig::gnss_pos_sd_h, 1.0, "horizontal position 1-sigma when the fix has no h_acc, m", "gnss"},
       {"pos_sd_v_m", &FilterConfig::gnss_pos_sd_v, 1.0, "vertical position 1-sigma when the fix has no v_acc, m", "gnss"},
@@ -174,6 +175,7 @@ FilterConfig from_node(const YAML::Node& root, const std::string& name) {
   if (c.gnss_reaccept_after != std::floor(c.gnss_reaccept_after))
     throw ConfigError(name + ": gnss.reaccept_after must be a whole number");
   if (c.pseudo_rate_hz <= 0.0) throw ConfigError(name + ": pseudo.rate_hz must be positive");
+  if (!(c.cov_rate_hz >= 0.0) || !std::isfinite(c.cov_rate_hz)) throw ConfigError(name + ": imu.cov_rate_hz must be >= 0");
   return c;
 }
 

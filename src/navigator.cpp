@@ -251,8 +251,9 @@ class Engine {
     std::vector<double> v;
     if (best_ < 0) return v;
     v.resize(N * N);
+    const MatN P = hyps_[best_].f.current_P();
     for (int i = 0; i < N; ++i)
-      for (int j = 0; j < N; ++j) v[i * N + j] = hyps_[best_].f.ekf.P(i, j);
+      for (int j = 0; j < N; ++j) v[i * N + j] = P(i, j);
     return v;
   }
   void on_epoch(std::function<void(const NavEpoch&)> cb, NavEpochSelect sel) {
@@ -362,6 +363,7 @@ class Engine {
       P.template block<3, 3>(L::BA, L::BA).diagonal().setConstant(cfg_.acc_bias_sd0 * cfg_.acc_bias_sd0);
       P.template block<3, 3>(L::BG, L::BG).diagonal().setConstant(cfg_.gyro_bias_sd0 * cfg_.gyro_bias_sd0);
       h.f.ekf.P = P;
+      h.f.cov_period = cfg_.cov_rate_hz > 0.0 ? 1.0 / cfg_.cov_rate_hz : 0.0;
       hyps_.push_back(std::move(h));
     }
     if (hyps_.empty()) throw ConfigError("bank.force_hypothesis is not below bank.hypotheses");
@@ -426,6 +428,7 @@ class Engine {
       if (cfg_.gnss_reaccept_after > 0 && c.rejected_run >= cfg_.gnss_reaccept_after && m.valid) {
         // No lock-out (config.hpp gnss_reaccept_after): widen the position covariance by the residual, then
         // apply this fix ungated.
+        f.flush_predict();
         for (int i = 0; i < 3; ++i) f.ekf.P(L::R + i, L::R + i) += m.r(i) * m.r(i);
         if (f.apply(m, 0.0, Model::Position).applied) ++c.reaccepted;
       } else {
@@ -527,6 +530,7 @@ class Engine {
   /// with the (near-zero) velocity, and the covariance gets the accelerometer, bias and mount noise but no
   /// attitude noise; the zero-velocity and zero-rotation updates then bound velocity and gyro bias.
   void hold_propagate(Filter<L>& f, double dt) {
+    f.flush_predict();
     NavState& n = f.x.nav;
     const earth::Radii R = earth::radii(n.lat);
     n.lat += n.v_ts_t.x() * dt / (R.R_N + n.h);
@@ -555,7 +559,7 @@ class Engine {
   /// Vehicle attitude and its covariance (eq. 17) of a filter.
   static void vehicle_attitude(const Filter<L>& f, Mat3& C_t_b, Mat3& Ptb) {
     C_t_b = f.x.C_t_b();
-    const MatN& P = f.ekf.P;
+    const MatN P = f.current_P();
     const Mat3& C = f.x.nav.C_t_s;
     const Mat3 CPmp = C * P.template block<3, 3>(L::MNT, L::PSI);
     Ptb = P.template block<3, 3>(L::PSI, L::PSI) + CPmp + CPmp.transpose() +
@@ -713,6 +717,7 @@ class Engine {
     for (std::size_t j = 0; j < hyps_.size(); ++j) {
       if (!hyps_[j].active) continue;
       Filter<L>& f = hyps_[j].f;
+      f.flush_predict();
       Mat3 C_t_b, Ptb = Mat3::Zero();
       if (moving) {
         const double yaw = std::atan2(v.y(), v.x()), pitch = std::atan2(-v.z(), speed);
@@ -761,6 +766,7 @@ class Engine {
   }
 
   void bridge_gap(Filter<L>& f, double dt) {
+    f.flush_predict();
     NavState& n = f.x.nav;
     const earth::Radii R = earth::radii(n.lat);
     n.lat += n.v_ts_t.x() * dt / (R.R_N + n.h);
@@ -833,6 +839,7 @@ class Engine {
     update_bank(epoch_.time);
     Filter<L>& f = hyps_[best_].f;
     if (!bank_running_ && recorder_) {
+      f.flush_predict();  // the recorder needs one Phi per interval from here on (Filter::cov_period)
       f.recorder = recorder_;
       // Also without emit (a late fix updated this epoch again): the recorder keeps the last posterior.
       recorder_->on_epoch_end(epoch_.time, f.x, f.ekf.P);
@@ -852,8 +859,11 @@ class Engine {
         // The rotation's own uncertainty (largest principal SD of Cov(dpsi_sb)), not the Euler angles' SDs:
         // those diverge at the mount's gimbal lock (a phone standing upright, mount pitch +-90 deg), where a
         // well-known mount would otherwise never count as converged.
-        conv = max_eigenvalue_below(f.ekf.P.template block<3, 3>(L::MNT, L::MNT),
-                                    cfg_.mount_converged_sd * cfg_.mount_converged_sd);
+        // With a deferred covariance span pending, the mount block has only its random walk to add (Phi is the
+        // identity on the mount: docs/conventions.md), so this is the current epoch's value at no cost.
+        const Mat3 Pmm = f.ekf.P.template block<3, 3>(L::MNT, L::MNT) +
+                         Mat3(f.predict_pending() * qc_.template segment<3>(L::MNT).asDiagonal());
+        conv = max_eigenvalue_below(Pmm, cfg_.mount_converged_sd * cfg_.mount_converged_sd);
       }
       if (conv && !std::isfinite(sum_.mount_converged_time)) sum_.mount_converged_time = epoch_.time;
       epoch_.status = conv ? NavStatus::Nav : NavStatus::Aligning;
@@ -874,7 +884,8 @@ class Engine {
     if (!derive_pending_) return;
     derive_pending_ = false;
     const Filter<L>& f = hyps_[best_].f;
-    derive_epoch_outputs(f.x, f.ekf.P, last_, epoch_);
+    if (f.predict_pending() > 0.0) derive_epoch_outputs(f.x, f.current_P(), last_, epoch_);
+    else derive_epoch_outputs(f.x, f.ekf.P, last_, epoch_);
   }
 
   bool selected() {

@@ -111,6 +111,8 @@ struct FilterConfig {
   double mount_converged_sd = 2.0 * kDeg;  // rad: "nav" status when all mount SDs are below
   double max_imu_gap_s = 0.5;              // s: longer gaps are bridged by the documented gap rule
   double renormalize_every = 100;          // epochs between re-orthonormalizations of the DCMs
+  double cov_rate_hz = 20.0;               // Hz: covariance propagated at most this often (Filter::cov_period);
+                                           // 0: at every IMU interval
 
   ProcessNoise process_noise() const;
 };

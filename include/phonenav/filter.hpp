@@ -74,6 +74,14 @@ class Filter {
   /// predict_dense, update_dense, boxplus); the two agree to rounding (tests/test_fast_vs_dense.cpp).
   bool dense_reference = false;
 
+  /// Deferred covariance propagation (config `filter.cov_rate_hz`): > 0 propagates P over spans of at least this
+  /// many seconds, while every IMU interval is still mechanized. Phi over a span is linearized at the span's start
+  /// (the nominal and Earth terms there) with the span's mean specific force resolved in t, and Qd integrates the
+  /// span: the same first-order model as a filter run at the span's rate. 0 (default): every interval. Ignored
+  /// while a recorder is attached (the smoother needs one Phi per interval). P is brought to the current epoch
+  /// before any update (apply) and by flush_predict(); current_P() gives it without committing the span.
+  double cov_period = 0.0;
+
   /// Propagates over one IMU interval with raw samples s0 -> s1 (dt = s1.time - s0.time > 0).
   void propagate(const ImuSample& s0, const ImuSample& s1, const ProcessNoise& pn, const VecN& qc) {
     ImuPair p;
@@ -84,7 +92,26 @@ class Filter {
     p.dt = s1.time - s0.time;
     // Linearize at the start of the interval (the paper's Phi_k at z^_k|k and u~_k).
     const Vec3 f_mean = 0.5 * (p.f0 + p.f1);
-    if (dense_reference) {
+    if (cov_period > 0.0 && !recorder) {
+      const EarthTerms e0 = earth_terms(x.nav);
+      if (!(pend_dt_ > 0.0)) {
+        pend_x_ = x;
+        pend_e_ = e0;
+        pend_pn_ = pn;
+        pend_qc_ = qc;
+        pend_cf_.setZero();
+      }
+      pend_cf_ += (x.nav.C_t_s * f_mean) * p.dt;
+      pend_dt_ += p.dt;
+      trig_lat_ = x.nav.lat;
+      trig_s_ = e0.sl;
+      trig_c_ = e0.cl;
+      if (dense_reference) mechanize_reference(x.nav, p);
+      else mechanize(x.nav, p, e0);
+      // Spans of the whole number of intervals nearest to cov_period (at an IMU rate <= 1/cov_period: every one).
+      if (pend_dt_ >= cov_period - 0.5 * p.dt) flush_predict();
+    } else if (dense_reference) {
+      flush_predict();
       const MatN F = error_dynamics_F<L>(x, f_mean, pn);
       mechanize_reference(x.nav, p);
       MatN Phi, Qd;
@@ -92,6 +119,7 @@ class Filter {
       ekf.predict_dense(Phi, Qd);
       if (recorder) recorder->on_predict(s1.time, x, ekf.P, Phi);
     } else {
+      flush_predict();
       const EarthTerms e0 = earth_terms(x.nav);
       trig_lat_ = x.nav.lat;
       trig_s_ = e0.sl;
@@ -105,11 +133,29 @@ class Filter {
     ++epochs;
   }
 
+  /// Seconds of propagation not yet applied to P (deferred, see cov_period).
+  double predict_pending() const { return pend_dt_; }
+
+  /// Applies the deferred propagation, if any, to P.
+  void flush_predict() {
+    if (!(pend_dt_ > 0.0)) return;
+    predict_span(ekf.P);
+    pend_dt_ = 0.0;
+  }
+
+  /// P at the current epoch, the deferred propagation included, without committing it.
+  MatN current_P() const {
+    MatN P = ekf.P;
+    if (pend_dt_ > 0.0) predict_span(P);
+    return P;
+  }
+
   /// Applies a linearized measurement; returns the EKF result. Gating threshold `gate` (NIS; <= 0 none).
   template <class Lin>
   UpdateResult apply(const Lin& m, double gate, Model which) {
     UpdateResult res;
     if (!m.valid) return res;
+    flush_predict();
     constexpr int M = Lin::kRows, B = Lin::kBlocks;
     std::array<int, 3 * B> cols{};
     for (int b = 0; b < B; ++b) {
@@ -164,7 +210,29 @@ class Filter {
   }
 
  private:
+  void predict_span(MatN& P) const {
+    const Vec3 f_s = pend_x_.nav.C_t_s.transpose() * (pend_cf_ / pend_dt_);
+    if (dense_reference) {
+      const MatN F = error_dynamics_F<L>(pend_x_, f_s, pend_pn_);
+      MatN Phi, Qd;
+      discretize<L>(F, pend_qc_, pend_dt_, Phi, Qd);
+      P = Phi * P * Phi.transpose() + Qd;
+      P = 0.5 * (P + P.transpose()).eval();
+    } else {
+      SparsePhi<L> phi;
+      transition_sparse<L>(pend_x_, f_s, pend_pn_, pend_e_, pend_dt_, phi);
+      predict_sparse<L>(P, phi, pend_qc_, pend_dt_);
+    }
+  }
+
   double trig_lat_ = kNaN, trig_s_ = 0.0, trig_c_ = 1.0;  // latitude and its sin/cos at the last propagate
+  // the deferred span (cov_period): its start, Earth terms and noise there, integral of C_t_s f dt, length
+  Nominal pend_x_;
+  EarthTerms pend_e_;
+  ProcessNoise pend_pn_;
+  VecN pend_qc_ = VecN::Zero();
+  Vec3 pend_cf_ = Vec3::Zero();
+  double pend_dt_ = 0.0;
 };
 
 }  // namespace phonenav
