@@ -23,6 +23,11 @@ inline std::filesystem::path shared_data() {
                    << " (set PHONENAV_DATA to the folder holding ../shared/data)";             \
   } while (0)
 
+/// Seed of the random rotations of the equivariance tests (studies::equivariance_rotations(8, this): the 24
+/// right-angle rotations and 8 random ones), shared by test_field_equivariance and test_vehicle_dynamics.
+inline constexpr unsigned long long kEquivarianceRotationSeed = 20260708;
+inline constexpr int kEquivarianceRandomRotations = 8;
+
 inline std::filesystem::path cli_path() { return PHONENAV_CLI_PATH; }
 inline std::filesystem::path source_dir() { return PHONENAV_SOURCE_DIR; }
 

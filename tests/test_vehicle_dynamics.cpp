@@ -4,27 +4,28 @@
 //  - the output is the simulator's truth quantity (perfect sensors, true state: agreement to rounding);
 //  - accuracy after convergence on seeded default-scenario drives with the mount uniform over SO(3);
 //  - nav.csv columns;
-//  - equivariance under rotations of the phone frame on a real drive (rtklibexplorer drive_0708);
-//  - comma2k19: acc_lon against the derivative of the CAN speed (correlation, RMS difference; printed).
+//  - equivariance under rotations of the phone frame on a real drive (rtklibexplorer drive_0708): the 24 right-angle
+//    rotations and 8 seeded random ones;
+//  - comma2k19: acc_lon against the derivative of the CAN speed (compare_acc_lon_with_speed; correlation, RMS
+//    difference), and that comparison on synthetic signals.
 #include <gtest/gtest.h>
 
-#include <Eigen/Eigenvalues>
-
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <map>
-#include <numeric>
 #include <random>
 
 #include "phonenav/config.hpp"
+#include "phonenav/dynamics_check.hpp"
 #include "phonenav/events.hpp"
-#include "phonenav/io/csv.hpp"
 #include "phonenav/io/formats.hpp"
 #include "phonenav/nav_output.hpp"
 #include "phonenav/navigator.hpp"
 #include "phonenav/run.hpp"
 #include "phonenav/sim/simulator.hpp"
+#include "phonenav/studies/field.hpp"
 #include "phonenav/vehicle_dynamics.hpp"
 #include "test_util.hpp"
 #include "vd_test_util.hpp"
@@ -383,71 +384,29 @@ TEST(VehicleDynamicsAccuracy, SeededDefaultScenarioDrives) {
 // ---------------------------------------------------------------------------------------------------------------
 // Real data.
 
-namespace {
-
-ImuSeries rotate_phone(const ImuSeries& in, const Mat3& C_new_old) {
-  ImuSeries out = in;
-  for (ImuSample& s : out.samples) {
-    s.f_is_s = C_new_old * s.f_is_s;
-    s.omega_is_s = C_new_old * s.omega_is_s;
-  }
-  return out;
-}
-
-/// Mount converged by the rotation-angle SD of the mount (largest eigenvalue of cov_psi_sb), free of the Euler
-/// angles' gimbal lock that the navigator's status criterion (mount Euler SDs) suffers at mount pitch +-90 deg.
-bool converged_rotvec(const NavEpoch& e, const FilterConfig& cfg) {
-  if (!(e.status == NavStatus::Aligning || e.status == NavStatus::Nav) || !e.dyn.valid || e.imu_gap) return false;
-  const Eigen::SelfAdjointEigenSolver<Mat3> es(e.cov_psi_sb);
-  return std::sqrt(std::max(0.0, es.eigenvalues().maxCoeff())) < cfg.mount_converged_sd;
-}
-
-FilterConfig real_config(const std::string& name) {
-  const auto p = phonenav::test_support::source_dir() / "configs" / name;
-  return std::filesystem::exists(p) ? load_config_yaml(p.string()) : default_config();
-}
-
-}  // namespace
-
-// Rotating the phone frame must not change the vehicle-frame outputs (after convergence of every run).
+// Rotating the phone frame must not change the vehicle-frame outputs: the whole drive rotated by every one of the 24
+// right-angle rotations (phone face up / down, on each edge, upright, ...) and 8 seeded random ones
+// (studies::run_equivariance, the same set as FieldEquivariance.RtklibExplorerAllRotations), compared with the
+// unrotated run where both have converged mounts (status nav).
 TEST(VehicleDynamicsRealData, EquivariantUnderPhoneRotation_RtklibExplorer) {
   PHONENAV_REQUIRE_DATA("rtklibexplorer_drive0708/imu_1934_gpst.csv");
   const io::ImportResult in = io::read_rtklibexplorer((shared_data() / "rtklibexplorer_drive0708").string());
-  const FilterConfig cfg = real_config("rtklibexplorer.yaml");
-  const std::vector<Mat3> rots = {Mat3::Identity(), Rx(kPi / 2), Ry(kPi / 2) * Rz(deg2rad(135)),
-                                  dcm_from_euler(deg2rad(170), deg2rad(-30), deg2rad(-100))};
-  std::vector<RunResult> runs;
-  for (const Mat3& R : rots) runs.push_back(run_filter(rotate_phone(in.imu, R), in.gnss, cfg));
-  for (std::size_t r = 0; r < runs.size(); ++r) {
-    double t_rot = kNaN;
-    for (const NavEpoch& e : runs[r].epochs)
-      if (converged_rotvec(e, cfg)) {
-        t_rot = e.time;
-        break;
-      }
-    const double t0 = in.imu.samples.front().time;
-    std::printf("  rotation %zu: mount %s; initialized at +%.1f s, status nav from +%.1f s, mount rotation SD < %.1f "
-                "deg from +%.1f s\n",
-                r, "(ZYX of C_b_s in the last epoch below)", runs[r].summary.init_time - t0,
-                runs[r].summary.mount_converged_time - t0, rad2deg(cfg.mount_converged_sd), t_rot - t0);
-    const Euler m = runs[r].epochs.back().mount;
-    std::printf("    final mount (%.1f, %.1f, %.1f) deg\n", rad2deg(m.roll), rad2deg(m.pitch), rad2deg(m.yaw));
-  }
-  const auto& base = runs[0].epochs;
+  const FilterConfig cfg = default_config();
+  const double t0 = in.imu.samples.front().time;
   {
     // Kinematic consistency from independent sensors: acc_lat (accelerometers) against speed * yaw_rate (gyros,
-    // GNSS/INS speed), 1-s means where converged: they agree when the car does not slip (NHC).
+    // GNSS/INS speed), 1-s means where trusted: they agree when the car does not slip (NHC).
     std::map<long, std::array<double, 3>> sec;
-    for (const NavEpoch& e : base) {
+    run_filter(in.imu, in.gnss, cfg, {}, [&](const NavEpoch& e) {
       auto& a = sec[static_cast<long>(std::floor(e.time))];
       if (!dynamics_trusted(e)) {
         a[2] = -1e9;
-        continue;
+        return;
       }
       a[0] += e.dyn.acc_lat;
       a[1] += std::hypot(e.x.nav.v_ts_t.x(), e.x.nav.v_ts_t.y()) * e.dyn.yaw_rate;
       a[2] += 1;
-    }
+    });
     std::vector<double> x, y;
     for (const auto& [k, a] : sec)
       if (a[2] >= 50) x.push_back(a[0] / a[2]), y.push_back(a[1] / a[2]);
@@ -465,142 +424,103 @@ TEST(VehicleDynamicsRealData, EquivariantUnderPhoneRotation_RtklibExplorer) {
     EXPECT_GT(corr, 0.98);
     EXPECT_LT(rms, 0.1);
   }
-  for (std::size_t r = 1; r < runs.size(); ++r) {
-    const auto& other = runs[r].epochs;
-    ASSERT_EQ(other.size(), base.size());
-    std::map<long, std::array<double, 3>> sec;
-    double sum2_w = 0, max_w = 0;
-    long n_w = 0, n_status = 0;
-    for (std::size_t i = 0; i < base.size(); ++i) {
-      const long k = static_cast<long>(std::floor(base[i].time));
-      auto& a = sec[k];
-      n_status += dynamics_trusted(base[i]) && dynamics_trusted(other[i]);
-      if (!converged_rotvec(base[i], cfg) || !converged_rotvec(other[i], cfg)) {
-        a[2] = -1e9;
-        continue;
-      }
-      a[0] += other[i].dyn.acc_lon - base[i].dyn.acc_lon;
-      a[1] += other[i].dyn.acc_lat - base[i].dyn.acc_lat;
-      a[2] += 1;
-      const double ew = other[i].dyn.yaw_rate - base[i].dyn.yaw_rate;
-      sum2_w += ew * ew;
-      max_w = std::max(max_w, std::abs(ew));
-      ++n_w;
-    }
-    double s2lo = 0, s2la = 0;
-    long n = 0;
-    for (const auto& [k, a] : sec) {
-      if (a[2] < 50) continue;  // 100 Hz: whole seconds only
-      s2lo += (a[0] / a[2]) * (a[0] / a[2]);
-      s2la += (a[1] / a[2]) * (a[1] / a[2]);
-      ++n;
-    }
-    const double rlo = std::sqrt(s2lo / std::max(1L, n)), rla = std::sqrt(s2la / std::max(1L, n));
-    const double rw = rad2deg(std::sqrt(sum2_w / std::max(1L, n_w)));
-    std::printf("  rotation %zu vs identity: %ld common converged seconds (%.0f s with status nav in both); RMS 1-s "
-                "mean difference acc_lon %.4f, acc_lat %.4f m/s^2; per-epoch yaw rate RMS %.3f deg/s (max %.3f)\n",
-                r, n, n_status * 0.01, rlo, rla, rw, rad2deg(max_w));
-    ASSERT_GT(n, 60) << "rotation " << r << ": fewer than 60 s where both runs have converged mounts";
-    EXPECT_LE(rlo, 0.05) << "rotation " << r;
-    EXPECT_LE(rla, 0.05) << "rotation " << r;
-    EXPECT_LE(rw, 0.3) << "rotation " << r;
+  const std::vector<Mat3> rots = studies::equivariance_rotations(phonenav::test_support::kEquivarianceRandomRotations,
+                                                                 phonenav::test_support::kEquivarianceRotationSeed);
+  ASSERT_EQ(rots.size(), 32u);
+  studies::EquivarianceOptions eo;
+  eo.threads = 2;
+  const studies::EquivarianceResult r = studies::run_equivariance(in.imu, in.gnss, cfg, rots, eo);
+  ASSERT_EQ(r.cases.size(), rots.size());
+  std::printf("  unrotated run: initialized at +%.1f s, status nav from +%.1f s, final mount (%.1f, %.1f, %.1f) deg "
+              "(drive %.0f s)\n",
+              r.base_init_time, r.base_mount_converged_time, rad2deg(r.base_mount.roll), rad2deg(r.base_mount.pitch),
+              rad2deg(r.base_mount.yaw), in.imu.samples.back().time - t0);
+  std::printf("    %3s %22s %7s %6s %8s %8s %8s %8s\n", "#", "mount' (deg)", "nav_s", "secs", "lon_rms", "lat_rms",
+              "w_rms", "w_max");
+  for (std::size_t k = 0; k < r.cases.size(); ++k) {
+    const auto& c = r.cases[k];
+    std::printf("    %3zu (%6.1f,%6.1f,%6.1f) %7.1f %6ld %8.4f %8.4f %8.4f %8.3f\n", k, rad2deg(c.mount.roll),
+                rad2deg(c.mount.pitch), rad2deg(c.mount.yaw), c.mount_converged_time, c.dyn_seconds, c.acc_lon_rms,
+                c.acc_lat_rms, rad2deg(c.yaw_rate_rms), rad2deg(c.yaw_rate_max));
+  }
+  std::printf("  worst over %zu rotations (fewest %ld common converged seconds): RMS 1-s mean difference acc_lon "
+              "%.4f, acc_lat %.4f m/s^2; per-epoch yaw rate RMS %.4f deg/s (max %.3f)\n",
+              r.cases.size(), r.min_dyn_seconds, r.worst_acc_lon_rms, r.worst_acc_lat_rms,
+              rad2deg(r.worst_yaw_rate_rms), rad2deg(r.worst_yaw_rate_max));
+  for (std::size_t k = 1; k < r.cases.size(); ++k) {  // case 0 is the identity
+    const auto& c = r.cases[k];
+    ASSERT_TRUE(std::isfinite(c.mount_converged_time)) << "rotation " << k << ": the mount never converged";
+    ASSERT_GT(c.dyn_seconds, 60) << "rotation " << k << ": fewer than 60 s where both runs have converged mounts";
+    EXPECT_LE(c.acc_lon_rms, 0.05) << "rotation " << k;
+    EXPECT_LE(c.acc_lat_rms, 0.05) << "rotation " << k;
+    EXPECT_LE(rad2deg(c.yaw_rate_rms), 0.3) << "rotation " << k;
   }
 }
 
-// acc_lon against the derivative of the CAN speed (printed; the numbers go to docs/results.md).
+// acc_lon against the derivative of the CAN speed (compare_acc_lon_with_speed, dynamics_check.hpp; the field study
+// reports the same comparison in docs/results.md).
 TEST(VehicleDynamicsRealData, Comma2k19AccLonVersusCanSpeed) {
   PHONENAV_REQUIRE_DATA("comma2k19_example1/csv/can_speed.csv");
   const std::string dir = (shared_data() / "comma2k19_example1").string();
   const io::ImportResult in = io::read_comma2k19(dir);
-  const FilterConfig cfg = real_config("comma2k19.yaml");
-  const RunResult res = run_filter(in.imu, in.gnss, cfg);
-  io::TableOptions to;
-  to.required = {"t_boot_s", "speed_mps"};
-  const io::CsvTable can = io::read_csv_table(dir + "/csv/can_speed.csv", to);
-  const auto& tc = can["t_boot_s"];
-  const auto& vc = can["speed_mps"];
-  // CAN speed averaged over 1-s bins; its derivative by central differences of the bin means (at the bin edges).
-  // acc_lon averaged over the same 1-s intervals [k - 0.5, k + 0.5) around the edges k.
-  const double t0 = std::ceil(tc.front()), t1 = std::floor(tc.back());
-  auto mean_in = [](const std::vector<double>& t, const std::vector<double>& v, double a, double b) {
-    double s = 0;
-    int n = 0;
-    for (std::size_t i = 0; i < t.size(); ++i)
-      if (t[i] >= a && t[i] < b && std::isfinite(v[i])) s += v[i], ++n;
-    return n ? s / n : kNaN;
-  };
-  struct Pair {
-    double a_can, a_nav;
-    bool nav;
-  };
-  std::vector<Pair> pairs;
-  std::vector<double> te, alon;
-  std::vector<int> trusted, init;
-  for (const NavEpoch& e : res.epochs) {
-    te.push_back(e.time);
-    alon.push_back(e.dyn.valid && e.status != NavStatus::Uninitialized ? e.dyn.acc_lon : kNaN);
-    trusted.push_back(dynamics_trusted(e));
-  }
-  for (double k = t0 + 1.0; k + 1.0 <= t1; k += 1.0) {
-    const double vm = mean_in(tc, vc, k - 1.0, k), vp = mean_in(tc, vc, k, k + 1.0);
-    const double a_can = vp - vm;  // (mean over [k, k+1) - mean over [k-1, k)) / 1 s, centred at k
-    // The same smoothing on acc_lon: the difference of 1-s means of speed = triangular-weighted mean of the
-    // acceleration over [k-1, k+1).
-    double s = 0, w = 0;
-    bool all_nav = true, any = false;
-    for (std::size_t i = 0; i < te.size(); ++i) {
-      if (te[i] < k - 1.0 || te[i] >= k + 1.0) continue;
-      if (!std::isfinite(alon[i])) {
-        all_nav = false;
-        any = false;
-        w = 0;
-        break;
-      }
-      const double wi = 1.0 - std::abs(te[i] - k);
-      s += wi * alon[i];
-      w += wi;
-      any = true;
-      all_nav = all_nav && trusted[i];
-    }
-    if (!any || w <= 0 || !std::isfinite(a_can)) continue;
-    pairs.push_back({a_can, s / w, all_nav});
-  }
-  auto stats = [](const std::vector<Pair>& p, bool nav_only, double* corr, double* rms, double* bias, int* n) {
-    std::vector<double> a, b;
-    for (const Pair& x : p)
-      if (!nav_only || x.nav) a.push_back(x.a_can), b.push_back(x.a_nav);
-    *n = static_cast<int>(a.size());
-    if (a.size() < 3) {
-      *corr = *rms = *bias = kNaN;
-      return;
-    }
-    const double ma = std::accumulate(a.begin(), a.end(), 0.0) / a.size();
-    const double mb = std::accumulate(b.begin(), b.end(), 0.0) / b.size();
-    double sab = 0, saa = 0, sbb = 0, sd = 0;
-    for (std::size_t i = 0; i < a.size(); ++i) {
-      sab += (a[i] - ma) * (b[i] - mb);
-      saa += (a[i] - ma) * (a[i] - ma);
-      sbb += (b[i] - mb) * (b[i] - mb);
-      sd += (b[i] - a[i]) * (b[i] - a[i]);
-    }
-    *corr = sab / std::sqrt(saa * sbb);
-    *rms = std::sqrt(sd / a.size());
-    *bias = mb - ma;
-  };
-  double c_all, r_all, b_all, c_nav, r_nav, b_nav;
-  int n_all, n_nav;
-  stats(pairs, false, &c_all, &r_all, &b_all, &n_all);
-  stats(pairs, true, &c_nav, &r_nav, &b_nav, &n_nav);
-  double amin = 1e9, amax = -1e9;
-  for (const Pair& p : pairs) amin = std::min(amin, p.a_can), amax = std::max(amax, p.a_can);
+  const io::SpeedSeries can = io::read_comma2k19_can_speed(dir);
+  ASSERT_GT(can.time.size(), 4000u);
+  std::vector<AccLonSample> acc;
+  const RunResult res =
+      run_filter(in.imu, in.gnss, default_config(), {}, [&](const NavEpoch& e) { acc.push_back(acc_lon_sample(e)); });
+  const SpeedDerivativeComparison c = compare_acc_lon_with_speed(acc, can.time, can.speed);
   std::printf("  comma2k19: initialized at %.1f s, mount converged at %.1f s (segment %.1f .. %.1f s)\n",
               res.summary.init_time, res.summary.mount_converged_time, res.summary.first_imu_time,
               res.summary.last_imu_time);
   std::printf("  comma2k19 acc_lon vs d(CAN speed)/dt (1-s smoothing, CAN range %.2f .. %.2f m/s^2):\n"
-              "    all initialized epochs: n=%d s, correlation %.3f, RMS difference %.3f m/s^2, mean difference %.3f\n"
-              "    status nav only:        n=%d s, correlation %.3f, RMS difference %.3f m/s^2, mean difference %.3f\n",
-              amin, amax, n_all, c_all, r_all, b_all, n_nav, c_nav, r_nav, b_nav);
-  ASSERT_GT(n_all, 40) << "the filter initialized too late on the 60-s segment";
-  EXPECT_GT(c_all, 0.95);
-  EXPECT_LT(r_all, 0.1);
+              "    all initialized epochs: n=%ld s, correlation %.4f, RMS difference %.4f m/s^2, mean difference %.4f\n"
+              "    status nav only:        n=%ld s, correlation %.4f, RMS difference %.4f m/s^2, mean difference %.4f\n",
+              c.a_ref_min, c.a_ref_max, c.all.seconds, c.all.correlation, c.all.rms_diff, c.all.mean_diff,
+              c.trusted.seconds, c.trusted.correlation, c.trusted.rms_diff, c.trusted.mean_diff);
+  ASSERT_GT(c.all.seconds, 40) << "the filter initialized too late on the 60-s segment";
+  EXPECT_GT(c.all.correlation, 0.95);
+  EXPECT_LT(c.all.rms_diff, 0.1);
+  ASSERT_GT(c.trusted.seconds, 20) << "the mount converged too late on the 60-s segment";
+  EXPECT_GT(c.trusted.correlation, 0.95);
+  EXPECT_LT(c.trusted.rms_diff, 0.1);
+}
+
+// The comparison itself on synthetic signals: a known acceleration profile is recovered exactly; uninitialized and
+// untrusted epochs and gaps are handled as documented.
+TEST(VehicleDynamicsCheck, SpeedDerivativeOnSyntheticSignals) {
+  // speed v(t) = 10 + 2 sin(0.3 t) at 89 Hz; acc_lon = dv/dt at 100 Hz. The triangular mean of the derivative equals
+  // the difference of the 1-s bin means of v up to the sampling of the bins (~1e-3 m/s^2 here).
+  std::vector<double> tv, v;
+  for (double t = 0.0; t < 60.0; t += 1.0 / 89.0) tv.push_back(t), v.push_back(10.0 + 2.0 * std::sin(0.3 * t));
+  std::vector<AccLonSample> est;
+  for (int i = 0; i < 6000; ++i) {
+    const double t = 0.005 + i * 0.01;
+    AccLonSample s;
+    s.time = t;
+    s.acc_lon = t < 5.0 ? kNaN : 0.6 * std::cos(0.3 * t);  // initialized at 5 s
+    s.trusted = t >= 20.0;                                   // converged at 20 s
+    est.push_back(s);
+  }
+  SpeedDerivativeComparison c = compare_acc_lon_with_speed(est, tv, v);
+  // k = 1 .. 58 (t0 = ceil(0) = 0, t1 = floor(59.99) = 59); windows [k-1, k+1) need k - 1 >= 5 (initialized).
+  EXPECT_EQ(c.all.seconds, 58 - 6 + 1);
+  EXPECT_EQ(c.trusted.seconds, 58 - 21 + 1);
+  EXPECT_GT(c.all.correlation, 0.9999);
+  EXPECT_LT(c.all.rms_diff, 3e-3);
+  EXPECT_NEAR(c.a_ref_max, 0.6, 0.02);
+  EXPECT_NEAR(c.a_ref_min, -0.6, 0.02);
+  // A 0.3 s gap in the epochs drops the (two) windows containing it.
+  std::vector<AccLonSample> gap;
+  for (const AccLonSample& s : est)
+    if (!(s.time > 30.1 && s.time < 30.4)) gap.push_back(s);
+  c = compare_acc_lon_with_speed(gap, tv, v);
+  EXPECT_EQ(c.all.seconds, 58 - 6 + 1 - 2);
+  // A constant offset shows as the mean difference, not in the correlation.
+  for (AccLonSample& s : est) s.acc_lon += 0.1;
+  c = compare_acc_lon_with_speed(est, tv, v);
+  EXPECT_NEAR(c.all.mean_diff, 0.1, 2e-3);
+  EXPECT_GT(c.all.correlation, 0.9999);
+  const nlohmann::json j = c.to_json();
+  EXPECT_EQ(j["trusted"]["seconds"].get<long>(), c.trusted.seconds);
+  EXPECT_TRUE(j.contains("method"));
 }

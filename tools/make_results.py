@@ -11,6 +11,8 @@ Inputs under --in (each optional; a missing one leaves its rows marked "not run"
   outage_paper_mc/results.json  the same outage on 100 fresh realizations (--generate)
   outage_sim/results.json   60 s windows from 240 s on simulated drives
   outage_real/results.json  the same protocol on the rtklibexplorer drive (real IMU, RTK reference)
+  field/results.json        phonenav fieldstudy: the vehicle-dynamics checks on the real drives (acc_lon against
+                            the CAN speed derivative, equivariance of acc_lon / acc_lat / yaw_rate)
   machine.txt               lscpu output (else lscpu is run here)
   make_paper_time.txt       wall time of the whole `make paper` (seconds), if recorded
 docs/results_real.md (the real-drive Table I, written by another tool) is included when present.
@@ -46,7 +48,7 @@ AUTHORS = {  # the authors' own filter on this noise model, 100 realizations (SO
     "outage_15": (21.0, 66.5, 131.0, 307.0),
 }
 TARGETS = {"rmse_settle": (1.0, 0.6, 1.5), "median_conv": 45.0, "sd_ratio": 0.30, "wall_100": 10.0,
-           "outage_ratio": 0.5}
+           "outage_ratio": 0.5, "dyn_equiv_acc": 0.05, "dyn_equiv_yaw_rate": 0.3}
 AX = ("roll", "pitch", "yaw")
 
 
@@ -106,6 +108,7 @@ def main():
     osim = load(a.indir, "outage_sim")
     oreal = load(a.indir, "outage_real")
     opmc = load(a.indir, "outage_paper_mc")
+    field = load(a.indir, "field")
     figrel = os.path.relpath(a.figures, os.path.dirname(os.path.abspath(a.out)) or ".")
     L = []
     w = L.append
@@ -357,6 +360,52 @@ def main():
     w("<!-- END real-drive Table I -->")
     w("")
 
+    # ---- vehicle dynamics on the real drives (from the field study's results.json) ----
+    can_cases = [c for c in (field or {}).get("cases", []) if "acc_lon_vs_can_speed" in c]
+    dyn_eq = [(k, v) for k, v in ((field or {}).get("equivariance") or {}).items() if "worst_acc_lon_rms_mps2" in v]
+    if can_cases or dyn_eq:
+        w("## Vehicle dynamics on real drives")
+        w("")
+        w("The vehicle-frame outputs of docs/vehicle_dynamics.md (`acc_lon`, `acc_lat`, `yaw_rate` in nav.csv), "
+          "checked on the real drives by `phonenav fieldstudy` (`field/results.json`).")
+        w("")
+    if can_cases:
+        m = can_cases[0]["acc_lon_vs_can_speed"]
+        w("**acc_lon against the derivative of the CAN speed**, comma2k19 example segment (60 s of highway, "
+          "the car's own wheel-speed signal at ~89 Hz; `compare_acc_lon_with_speed`, include/phonenav/dynamics_check.hpp). "
+          f"Method: {m['method']}. Correlation and difference acc_lon − d(speed)/dt over the compared seconds:")
+        w("")
+        w("| run | seconds, mount converged | correlation | RMS difference (m/s²) | mean difference (m/s²) "
+          "| from initialization: seconds / correlation / RMS (m/s²) |")
+        w("|---|---|---|---|---|---|")
+        for c in can_cases:
+            t = c["acc_lon_vs_can_speed"]["trusted"]
+            al = c["acc_lon_vs_can_speed"]["all"]
+            w(f"| {c['label']} | {t['seconds']} | {f2(t['correlation'], 4)} | {f2(t['rms_diff_mps2'], 3)} | "
+              f"{f2(t['mean_diff_mps2'], 3)} | {al['seconds']} / {f2(al['correlation'], 4)} / "
+              f"{f2(al['rms_diff_mps2'], 3)} |")
+        rng = m.get("reference_accel_range_mps2") or [None, None]
+        w("")
+        w(f"d(CAN speed)/dt spans {f2(rng[0])} to {f2(rng[1])} m/s² over the compared seconds. The mean difference "
+          "includes any scale error of the CAN speed (wheel radius).")
+        w("")
+    if dyn_eq:
+        w("**Equivariance of the dynamics**: each IMU stream rotated by the 24 right-angle rotations and "
+          f"{field.get('equivariance_random')} random ones (seeded; f' = R f, ω' = R ω), rotated minus unrotated run "
+          "where both have converged mounts (status nav): the worst over the rotations of the RMS of the 1-s mean "
+          "differences of acc_lon and acc_lat (whole seconds) and of the per-epoch yaw-rate difference. Target (issue "
+          f"8, judged on the rtklibexplorer drive): ≤ {TARGETS['dyn_equiv_acc']} m/s², ≤ "
+          f"{TARGETS['dyn_equiv_yaw_rate']} deg/s.")
+        w("")
+        w("| data | rotations | fewest common converged seconds | acc_lon (m/s²) | acc_lat (m/s²) "
+          "| yaw rate RMS (max), deg/s |")
+        w("|---|---|---|---|---|---|")
+        for k, v in dyn_eq:
+            w(f"| {k} | {v['rotations']} | {v['min_dyn_seconds']} | {f2(v['worst_acc_lon_rms_mps2'], 4)} | "
+              f"{f2(v['worst_acc_lat_rms_mps2'], 4)} | {f2(v['worst_yaw_rate_rms_deg_s'], 4)} "
+              f"({f2(v['worst_yaw_rate_max_deg_s'], 3)}) |")
+        w("")
+
     # ---- what is not reached ----
     misses = []
     if r:
@@ -385,6 +434,16 @@ def main():
             q = g(osim, "aligned_over_standard", tau)
             if q is None or q > TARGETS["outage_ratio"]:
                 misses.append(f"simulated outages: aligned/standard at {tau} s is {f2(q)} (target ≤ 0.5)")
+    for k, v in ((field or {}).get("equivariance") or {}).items():
+        if "worst_acc_lon_rms_mps2" not in v or not k.startswith("rtklibexplorer"):
+            continue  # the 60-s comma segment is reported, not judged (its mount may not converge)
+        acc = [v.get("worst_acc_lon_rms_mps2"), v.get("worst_acc_lat_rms_mps2")]
+        wr = v.get("worst_yaw_rate_rms_deg_s")
+        if any(x is None or x > TARGETS["dyn_equiv_acc"] for x in acc) or wr is None or \
+                wr > TARGETS["dyn_equiv_yaw_rate"]:
+            misses.append(f"dynamics equivariance on {k}: worst acc_lon / acc_lat {f2(acc[0], 4)} / {f2(acc[1], 4)} "
+                          f"m/s², yaw rate {f2(wr, 4)} deg/s (targets {TARGETS['dyn_equiv_acc']}, "
+                          f"{TARGETS['dyn_equiv_yaw_rate']})")
     w("## Targets not reached")
     w("")
     if misses:

@@ -129,4 +129,22 @@ std::vector<TruthSample> read_comma2k19_truth(const std::string& dir) {
   return out;
 }
 
+SpeedSeries read_comma2k19_can_speed(const std::string& dir) {
+  const fs::path d = csv_dir(dir);
+  ImportStats st;
+  const detail::Table t = load(d / "can_speed.csv", {"t_boot_s", "speed_mps"}, st);
+  struct Row {
+    double time, speed;
+  };
+  std::vector<Row> rows;
+  rows.reserve(t.rows());
+  for (std::size_t r = 0; r < t.rows(); ++r) rows.push_back({t.at(r, 0), t.at(r, 1)});
+  detail::sort_and_dedupe(rows);
+  SpeedSeries out;
+  out.time.reserve(rows.size());
+  out.speed.reserve(rows.size());
+  for (const Row& r : rows) out.time.push_back(r.time), out.speed.push_back(r.speed);
+  return out;
+}
+
 }  // namespace phonenav::io

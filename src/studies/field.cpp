@@ -26,8 +26,10 @@
 #include <Eigen/Eigenvalues>
 
 #include "parallel.hpp"
+#include "phonenav/dynamics_check.hpp"
 #include "phonenav/earth.hpp"
 #include "phonenav/error.hpp"
+#include "phonenav/events.hpp"
 #include "phonenav/run.hpp"
 #include "phonenav/studies.hpp"
 
@@ -75,6 +77,12 @@ std::vector<Mat3> random_rotations(int n, std::uint64_t seed) {
   return out;
 }
 
+std::vector<Mat3> equivariance_rotations(int n_random, std::uint64_t seed) {
+  std::vector<Mat3> rots = right_angle_rotations();
+  for (const Mat3& R : random_rotations(n_random, seed)) rots.push_back(R);
+  return rots;
+}
+
 Mat3 rtklibexplorer_author_mount() {
   return dcm_from_euler(deg2rad(180.0), deg2rad(-6.79), deg2rad(185.35)).transpose();
 }
@@ -93,6 +101,8 @@ struct EqRecord {
   double time;
   bool init;
   Mat3 C_b_s, C_t_b;
+  bool trusted;  // dynamics_trusted
+  double acc_lon, acc_lat, yaw_rate;
 };
 
 }  // namespace
@@ -108,6 +118,11 @@ json EquivarianceResult::to_json() const {
   j["worst_mount_rms_deg"] = deg(worst_mount_rms);
   j["worst_vehicle_final_deg"] = deg(worst_vehicle_final);
   j["worst_vehicle_rms_deg"] = deg(worst_vehicle_rms);
+  j["worst_acc_lon_rms_mps2"] = num(worst_acc_lon_rms);
+  j["worst_acc_lat_rms_mps2"] = num(worst_acc_lat_rms);
+  j["worst_yaw_rate_rms_deg_s"] = deg(worst_yaw_rate_rms);
+  j["worst_yaw_rate_max_deg_s"] = deg(worst_yaw_rate_max);
+  j["min_dyn_seconds"] = min_dyn_seconds;
   json arr = json::array();
   for (const EquivarianceCase& c : cases) {
     json r = json::array();
@@ -122,7 +137,13 @@ json EquivarianceResult::to_json() const {
                    {"tail_epochs", c.tail_epochs},
                    {"init_s", num(c.init_time)},
                    {"mount_converged_s", num(c.mount_converged_time)},
-                   {"mount_deg", euler_deg(c.mount)}});
+                   {"mount_deg", euler_deg(c.mount)},
+                   {"acc_lon_rms_mps2", num(c.acc_lon_rms)},
+                   {"acc_lat_rms_mps2", num(c.acc_lat_rms)},
+                   {"yaw_rate_rms_deg_s", deg(c.yaw_rate_rms)},
+                   {"yaw_rate_max_deg_s", deg(c.yaw_rate_max)},
+                   {"dyn_seconds", c.dyn_seconds},
+                   {"dyn_epochs", c.dyn_epochs}});
   }
   j["cases"] = arr;
   return j;
@@ -141,12 +162,15 @@ EquivarianceResult run_equivariance(const ImuSeries& imu, const GnssSeries& gnss
   std::vector<EqRecord> base;
   base.reserve(imu.samples.size());
   const RunResult rb = run_filter(imu, gnss, cfg, ro, [&](const NavEpoch& e) {
-    base.push_back({e.time, estimating(e.status), e.x.C_b_s, e.x.C_t_b()});
+    base.push_back({e.time, estimating(e.status), e.x.C_b_s, e.x.C_t_b(), dynamics_trusted(e), e.dyn.acc_lon,
+                    e.dyn.acc_lat, e.dyn.yaw_rate});
   });
   out.base_init_time = rb.summary.init_time - t0;
   out.base_mount_converged_time = rb.summary.mount_converged_time - t0;
   if (!base.empty()) out.base_mount = euler_from_dcm(base.back().C_b_s);
 
+  // Whole seconds of the dynamics comparison: at least half the nominal epochs per second.
+  const double per_sec = t1 > t0 ? static_cast<double>(imu.samples.size() - 1) / (t1 - t0) : 0.0;
   const int n = static_cast<int>(rotations.size());
   out.cases.resize(rotations.size());
   detail::parallel_ordered<EquivarianceCase>(
@@ -159,11 +183,48 @@ EquivarianceResult run_equivariance(const ImuSeries& imu, const GnssSeries& gnss
         double s2m = 0, s2v = 0, mm = 0, mv = 0;
         long nt = 0;
         Mat3 last_mount = Mat3::Identity();
+        // dynamics: the current second's sums of the acc_lon / acc_lat differences, its epoch count, and whether an
+        // epoch in it was not trusted in both runs
+        double sec_lon = 0, sec_lat = 0, s2lon = 0, s2lat = 0, s2w = 0, mw = 0;
+        long sec_n = 0, nsec = 0, nw = 0;
+        bool sec_bad = false, have_sec = false;
+        double sec_k = 0;
+        const auto close_second = [&] {
+          if (have_sec && !sec_bad && sec_n > 0 && sec_n >= 0.5 * per_sec) {
+            const double lo = sec_lon / static_cast<double>(sec_n), la = sec_lat / static_cast<double>(sec_n);
+            s2lon += lo * lo;
+            s2lat += la * la;
+            ++nsec;
+          }
+          sec_lon = sec_lat = 0;
+          sec_n = 0;
+          sec_bad = false;
+        };
         const RunResult rr = run_filter(rotate_imu(imu, c.R), gnss, cfg, ro, [&](const NavEpoch& e) {
           while (i < base.size() && base[i].time < e.time) ++i;
           last_mount = e.x.C_b_s;
-          if (i >= base.size() || base[i].time != e.time) return;
+          const double sec = std::floor(e.time);
+          if (!have_sec || sec != sec_k) {
+            close_second();
+            sec_k = sec;
+            have_sec = true;
+          }
+          if (i >= base.size() || base[i].time != e.time) {
+            sec_bad = true;
+            return;
+          }
           const EqRecord& b = base[i];
+          if (b.trusted && dynamics_trusted(e)) {
+            sec_lon += e.dyn.acc_lon - b.acc_lon;
+            sec_lat += e.dyn.acc_lat - b.acc_lat;
+            ++sec_n;
+            const double ew = e.dyn.yaw_rate - b.yaw_rate;
+            s2w += ew * ew;
+            mw = std::max(mw, std::abs(ew));
+            ++nw;
+          } else {
+            sec_bad = true;
+          }
           if (!b.init || !estimating(e.status)) return;
           const double em = rotation_angle_between(e.x.C_b_s, b.C_b_s * Rt);
           const double ev = rotation_angle_between(e.x.C_t_b(), b.C_t_b);
@@ -176,6 +237,17 @@ EquivarianceResult run_equivariance(const ImuSeries& imu, const GnssSeries& gnss
           mv = std::max(mv, ev);
           ++nt;
         });
+        close_second();
+        c.dyn_seconds = nsec;
+        c.dyn_epochs = nw;
+        if (nsec > 0) {
+          c.acc_lon_rms = std::sqrt(s2lon / static_cast<double>(nsec));
+          c.acc_lat_rms = std::sqrt(s2lat / static_cast<double>(nsec));
+        }
+        if (nw > 0) {
+          c.yaw_rate_rms = std::sqrt(s2w / static_cast<double>(nw));
+          c.yaw_rate_max = mw;
+        }
         c.tail_epochs = nt;
         if (nt > 0) {
           c.mount_rms = std::sqrt(s2m / nt);
@@ -193,7 +265,13 @@ EquivarianceResult run_equivariance(const ImuSeries& imu, const GnssSeries& gnss
   const auto worst = [](double w, double x) {
     return std::isfinite(x) ? std::max(w, x) : std::numeric_limits<double>::infinity();
   };
+  out.min_dyn_seconds = out.cases.empty() ? 0 : std::numeric_limits<long>::max();
   for (const EquivarianceCase& c : out.cases) {
+    out.worst_acc_lon_rms = worst(out.worst_acc_lon_rms, c.acc_lon_rms);
+    out.worst_acc_lat_rms = worst(out.worst_acc_lat_rms, c.acc_lat_rms);
+    out.worst_yaw_rate_rms = worst(out.worst_yaw_rate_rms, c.yaw_rate_rms);
+    out.worst_yaw_rate_max = worst(out.worst_yaw_rate_max, c.yaw_rate_max);
+    out.min_dyn_seconds = std::min(out.min_dyn_seconds, c.dyn_seconds);
     out.worst_mount_final = worst(out.worst_mount_final, c.mount_final);
     out.worst_mount_rms = worst(out.worst_mount_rms, c.mount_rms);
     out.worst_vehicle_final = worst(out.worst_vehicle_final, c.vehicle_final);
@@ -214,6 +292,7 @@ struct Case {
   const ImuSeries* imu = nullptr;
   GnssSeries gnss;
   const std::vector<TruthSample>* truth = nullptr;
+  const io::SpeedSeries* can = nullptr;  ///< comma2k19: the CAN speed, for acc_lon against its derivative
 };
 
 struct Rec {
@@ -240,8 +319,11 @@ json score_case(const Case& c, const FilterConfig& cfg, double min_speed, const 
   ro.keep_uninitialized = false;
   Mat3 last_mount = Mat3::Identity();
   Mat3 last_cov = Mat3::Constant(kNaN);
+  std::vector<AccLonSample> acc;
+  if (c.can) acc.reserve(c.imu->samples.size());
   const RunResult rr = run_filter(*c.imu, c.gnss, cfg, ro, [&](const NavEpoch& e) {
     recs.push_back({e.time, e.status, e.x.nav.lat, e.x.nav.lon, e.x.nav.h, e.x.nav.v_ts_t, e.phone, e.vehicle});
+    if (c.can) acc.push_back(acc_lon_sample(e));
     last_mount = e.x.C_b_s;
     last_cov = e.cov_psi_sb;
   });
@@ -299,6 +381,7 @@ json score_case(const Case& c, const FilterConfig& cfg, double min_speed, const 
     j["phone_rmse_deg"] = json{deg(ph_r.value()), deg(ph_p.value()), deg(ph_y.value())};
     j["phone_rotation_rmse_deg"] = deg(ph_rot.value());
   }
+  if (c.can) j["acc_lon_vs_can_speed"] = compare_acc_lon_with_speed(acc, c.can->time, c.can->speed).to_json();
   const Euler m = euler_from_dcm(last_mount);
   j["mount_deg"] = euler_deg(m);
   {
@@ -491,6 +574,7 @@ FieldResult run_field_study(const FieldOptions& opt) {
                      "no dataset found (rtklibexplorer_drive0708/imu_1934_gpst.csv, comma2k19_example1/csv/imu.csv)");
 
   io::ImportResult rtk, comma_u, comma_q;
+  io::SpeedSeries comma_can;
   std::vector<TruthSample> rtk_truth, comma_truth;
   std::vector<Case> cases;
   std::ostringstream deg_desc;
@@ -502,9 +586,9 @@ FieldResult run_field_study(const FieldOptions& opt) {
     rtk = io::read_rtklibexplorer(rtk_dir.string());
     rtk_truth = io::read_rtklibexplorer_truth(rtk_dir.string());
     Case a{"rtklibexplorer_drive0708", "reference", "rtklibexplorer, RTK 4 Hz", "RTK fixes, 4 Hz", Ref::Rtk, &rtk.imu,
-           floor_accuracy(rtk.gnss, opt.reference_acc_floor), &rtk_truth};
+           floor_accuracy(rtk.gnss, opt.reference_acc_floor), &rtk_truth, nullptr};
     Case b{"rtklibexplorer_drive0708", "phone-grade", "rtklibexplorer, RTK degraded", "RTK degraded to phone grade",
-           Ref::Rtk, &rtk.imu, io::degrade_gnss(rtk.gnss, opt.degrade, opt.seed), &rtk_truth};
+           Ref::Rtk, &rtk.imu, io::degrade_gnss(rtk.gnss, opt.degrade, opt.seed), &rtk_truth, nullptr};
     cases.push_back(std::move(a));
     cases.push_back(std::move(b));
   }
@@ -514,15 +598,18 @@ FieldResult run_field_study(const FieldOptions& opt) {
     qo.gnss = io::Comma2k19Gnss::Qcom;
     comma_q = io::read_comma2k19(comma_dir.string(), qo);
     comma_truth = io::read_comma2k19_truth(comma_dir.string());
+    const bool have_can = fs::exists(comma_dir / "csv" / "can_speed.csv");
+    if (have_can) comma_can = io::read_comma2k19_can_speed(comma_dir.string());
+    const io::SpeedSeries* can = have_can ? &comma_can : nullptr;
     cases.push_back({"comma2k19_example1", "reference", "comma2k19, u-blox 10 Hz", "u-blox fixes, 10 Hz",
                      Ref::CommaPose, &comma_u.imu, floor_accuracy(comma_u.gnss, opt.reference_acc_floor),
-                     &comma_truth});
+                     &comma_truth, can});
     cases.push_back({"comma2k19_example1", "phone-grade", "comma2k19, u-blox degraded",
                      "u-blox degraded to phone grade", Ref::CommaPose, &comma_u.imu,
-                     io::degrade_gnss(comma_u.gnss, opt.degrade, opt.seed), &comma_truth});
+                     io::degrade_gnss(comma_u.gnss, opt.degrade, opt.seed), &comma_truth, can});
     cases.push_back({"comma2k19_example1", "phone-gnss", "comma2k19, phone Qualcomm 0.5 Hz",
                      "the phone's own Qualcomm fixes, 0.5 Hz", Ref::CommaPose, &comma_u.imu, comma_q.gnss,
-                     &comma_truth});
+                     &comma_truth, can});
   }
   const Vec3 comma_dir_s = have_comma ? velocity_direction_in_device(comma_truth, opt.course_min_speed_mps)
                                       : Vec3(Vec3::Constant(kNaN));
@@ -585,15 +672,17 @@ FieldResult run_field_study(const FieldOptions& opt) {
   j["equivariance"] = json::object();
   j["equivariance_random"] = opt.equivariance_random;
   if (opt.equivariance) {
-    std::vector<Mat3> rots = right_angle_rotations();
-    for (const Mat3& R : random_rotations(opt.equivariance_random, opt.equivariance_seed)) rots.push_back(R);
+    const std::vector<Mat3> rots = equivariance_rotations(opt.equivariance_random, opt.equivariance_seed);
     EquivarianceOptions eo;
     eo.threads = opt.threads;
     if (have_rtk) {
       const EquivarianceResult e = run_equivariance(rtk.imu, cases[0].gnss, opt.cfg, rots, eo);
       j["equivariance"]["rtklibexplorer (RTK 4 Hz, 549 s)"] = e.to_json();
       say("  equivariance, rtklibexplorer: worst mount error " + std::to_string(rad2deg(e.worst_mount_final)) +
-          " deg, worst vehicle change " + std::to_string(rad2deg(e.worst_vehicle_final)) + " deg (final)");
+          " deg, worst vehicle change " + std::to_string(rad2deg(e.worst_vehicle_final)) +
+          " deg (final); worst RMS change acc_lon " + std::to_string(e.worst_acc_lon_rms) + ", acc_lat " +
+          std::to_string(e.worst_acc_lat_rms) + " m/s^2, yaw rate " + std::to_string(rad2deg(e.worst_yaw_rate_rms)) +
+          " deg/s");
     }
     if (have_comma) {
       const EquivarianceResult e =

@@ -155,6 +155,14 @@ ImportResult read_comma2k19(const std::string& dir, const Comma2k19Options& opt 
 /// attitude (roll/pitch/yaw of C_t_s from the device-to-ECEF quaternion), not the vehicle's.
 std::vector<TruthSample> read_comma2k19_truth(const std::string& dir);
 
+/// A vehicle speed signal (wheel / CAN speed), time-sorted, no duplicate time stamps.
+struct SpeedSeries {
+  std::vector<double> time;   ///< s, the trip's time base
+  std::vector<double> speed;  ///< m/s
+};
+/// The CAN vehicle speed (csv/can_speed.csv: t_boot_s, speed_mps; ~89 Hz) on the boot time base, the IMU's clock.
+SpeedSeries read_comma2k19_can_speed(const std::string& dir);
+
 // ---------------------------------------------------------------------------------------------------------------
 // rtklibexplorer GNSS_IMU drive_0708 (../shared/data/rtklibexplorer_drive0708)
 // ---------------------------------------------------------------------------------------------------------------

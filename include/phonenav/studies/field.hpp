@@ -4,7 +4,9 @@
 //   (a) on its reference-grade GNSS, (b) degraded to phone grade (io::degrade_gnss: 1 Hz + documented noise, fixed
 //   seed), (c) for comma also on the phone's own 0.5 Hz fixes;
 // scored against the reference, with the mount found compared to an independent value, plus the equivariance of the
-// whole alignment under known rotations of the real IMU stream.
+// whole alignment under known rotations of the real IMU stream (mount, vehicle attitude and the vehicle dynamics
+// acc_lon, acc_lat, yaw_rate); on comma2k19 also acc_lon against the derivative of the CAN speed
+// (dynamics_check.hpp), results.json key "acc_lon_vs_can_speed" of each comma case.
 //
 // Frames and conventions (docs/conventions.md): s = the IMU's own frame (rtklibexplorer: roughly x back, y right,
 // z up; comma: the device frame, already FRD), b = vehicle FRD, t = NED. C_b_s is the mount, C_t_s the phone
@@ -38,6 +40,9 @@ std::vector<Mat3> right_angle_rotations();
 /// n rotations uniform over SO(3) (normalized Gaussian quaternions), deterministic in `seed`.
 std::vector<Mat3> random_rotations(int n, std::uint64_t seed);
 
+/// The equivariance set: right_angle_rotations() (identity first), then random_rotations(n_random, seed).
+std::vector<Mat3> equivariance_rotations(int n_random, std::uint64_t seed);
+
 // ------------------------------------------------------------------------------------------------------------
 // Equivariance under rotations of the real IMU stream
 
@@ -57,6 +62,12 @@ struct EquivarianceCase {
   double init_time = kNaN;             ///< s after the first IMU sample
   double mount_converged_time = kNaN;  ///< s after the first IMU sample (navigator's status nav); NaN: never
   Euler mount;                         ///< final ZYX of C_b_s'
+  // Vehicle dynamics (vehicle_dynamics.hpp), rotated minus unrotated run, over the epochs where both runs are
+  // trusted (dynamics_trusted: status nav, i.e. mount converged; no IMU gap): RMS over whole seconds of the 1-s mean
+  // differences of acc_lon and acc_lat (m/s^2; a second counts when every epoch in it is trusted in both runs and
+  // it holds at least half the nominal epochs), per-epoch yaw_rate difference RMS and max (rad/s).
+  double acc_lon_rms = kNaN, acc_lat_rms = kNaN, yaw_rate_rms = kNaN, yaw_rate_max = kNaN;
+  long dyn_seconds = 0, dyn_epochs = 0;  ///< seconds / epochs compared
 };
 
 struct EquivarianceResult {
@@ -66,7 +77,10 @@ struct EquivarianceResult {
   std::vector<EquivarianceCase> cases; ///< one per rotation, in order
   // worst cases over all rotations (rad)
   double worst_mount_final = 0, worst_mount_rms = 0, worst_vehicle_final = 0, worst_vehicle_rms = 0;
-  nlohmann::json to_json() const;      ///< degrees
+  double worst_acc_lon_rms = 0, worst_acc_lat_rms = 0;   ///< m/s^2
+  double worst_yaw_rate_rms = 0, worst_yaw_rate_max = 0; ///< rad/s
+  long min_dyn_seconds = 0;                              ///< fewest compared seconds over the rotations
+  nlohmann::json to_json() const;      ///< degrees (angles, deg/s rates), m/s^2
 };
 
 /// Runs the filter on the unrotated stream and on rotate_imu(imu, R) for every R (in parallel), and compares.
