@@ -828,6 +828,7 @@ class Engine {
     bank_.end_time = t;
     bank_.final_weights = weights_;
     Hypothesis<L> keep = std::move(hyps_[j]);
+    keep.f.ekf.compute_likelihood = false;  // only the bank's weights use it
     hyps_.clear();
     hyps_.push_back(std::move(keep));
     weights_.assign(1, 1.0);

@@ -34,6 +34,8 @@ class ErrorStateEkf {
   using MatN = Eigen::Matrix<double, N, N>;
 
   MatN P = MatN::Identity();
+  /// UpdateResult::log_likelihood is computed only when set (a log per update; only a hypothesis bank needs it).
+  bool compute_likelihood = true;
 
   /// P <- Phi P Phi^T + Qd (dense; symmetrized).
   void predict(const MatN& Phi, const MatN& Qd) { predict_dense(Phi, Qd); }
@@ -88,7 +90,8 @@ class ErrorStateEkf {
     }
     UpdateResult res;
     res.nis = nis;
-    res.log_likelihood = -0.5 * (nis + 2.0 * std::log(diag) + M * std::log(2.0 * 3.14159265358979323846));
+    if (compute_likelihood)
+      res.log_likelihood = -0.5 * (nis + 2.0 * std::log(diag) + M * 1.8378770664093454836);  // log(2 pi)
     if (gate > 0.0 && res.nis > gate) return res;
     // W = U Lc^-T (so that K = U S^-1 = W Lc^-1): W(:, a) = (U(:, a) - sum_c<a W(:, c) Lc(a, c)) / Lc(a, a).
     Eigen::Matrix<double, N, M> W;
@@ -102,12 +105,20 @@ class ErrorStateEkf {
     // multiply-add on some entries and not on their mirror images broke exact symmetry otherwise).
     dx.noalias() = W.col(0) * z[0];
     for (int a = 1; a < M; ++a) dx.noalias() += W.col(a) * z[a];
+    // Every entry by the same chain of fused multiply-adds, P(i, j) = fma(W(i, a), -W(j, a), P(i, j)) for
+    // a = 0..M-1: the mirror entry gets the bitwise identical products (multiplication commutes, negation is
+    // exact) and one rounding each, so P stays exactly symmetric with no mirroring pass, and the loop over a
+    // column vectorizes whole.
+    double* const Pd = P.data();
+    const double* const Wd = W.data();
     for (int j = 0; j < N; ++j) {
-      VecN pj = P.col(j);
-      for (int a = 0; a < M; ++a) pj.noalias() -= W.col(a) * W(j, a);
-      P.col(j).head(j + 1) = pj.head(j + 1);
+      double* const pj = Pd + N * j;
+      for (int a = 0; a < M; ++a) {
+        const double* const wa = Wd + N * a;
+        const double wja = -wa[j];
+        for (int i = 0; i < N; ++i) pj[i] = std::fma(wa[i], wja, pj[i]);
+      }
     }
-    P.template triangularView<Eigen::StrictlyLower>() = P.transpose();
     res.applied = true;
     return res;
   }
