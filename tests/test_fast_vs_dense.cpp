@@ -188,9 +188,10 @@ struct Driver {
   std::size_t k = 0, g = 0;
   double last_pseudo = 0;
   int since_renorm = 0;
-  Driver(const sim::SimOutput& s, const FilterConfig& c, std::size_t k0, bool dense)
+  Driver(const sim::SimOutput& s, const FilterConfig& c, std::size_t k0, bool dense, double cov_period = 0.0)
       : d(&s), cfg(c), pn(c.process_noise()), qc(continuous_noise_diag<L>(pn)) {
     f.dense_reference = dense;
+    f.cov_period = cov_period;
     const TruthSample& t = s.truth[k0];
     f.x.nav.lat = t.lat;
     f.x.nav.lon = t.lon;
@@ -240,14 +241,14 @@ struct Driver {
 };
 
 template <class L>
-void check_drive(double rate_hz, double duration_s) {
+void check_drive(double rate_hz, double duration_s, double cov_period = 0.0) {
   sim::Scenario sc = sim::default_scenario();
   sc.duration_s = duration_s;
   sc.imu_rate_hz = rate_hz;
   const sim::SimOutput s = sim::simulate(sc, 31);
   const FilterConfig cfg = default_config();
   const std::size_t k0 = static_cast<std::size_t>(12.0 * rate_hz);
-  Driver<L> fast(s, cfg, k0, false), ref(s, cfg, k0, true);
+  Driver<L> fast(s, cfg, k0, false, cov_period), ref(s, cfg, k0, true, cov_period);
   double worst_p = 0, worst_corr = 0, worst_pos = 0, worst_rest = 0;
   int checks = 0;
   while (!fast.done()) {
@@ -255,8 +256,8 @@ void check_drive(double rate_hz, double duration_s) {
     ref.step();
     if (fast.k % static_cast<std::size_t>(rate_hz) != 0) continue;  // every second
     ++checks;
-    worst_p = std::max(worst_p, rel_diff<L::N>(fast.f.ekf.P, ref.f.ekf.P));
-    worst_corr = std::max(worst_corr, corr_diff<L::N>(fast.f.ekf.P, ref.f.ekf.P));
+    worst_p = std::max(worst_p, rel_diff<L::N>(fast.f.current_P(), ref.f.current_P()));
+    worst_corr = std::max(worst_corr, corr_diff<L::N>(fast.f.current_P(), ref.f.current_P()));
     const auto d = boxminus<L>(fast.f.x, ref.f.x);
     worst_pos = std::max(worst_pos, d.template head<3>().norm());
     // velocity, attitude, mount, biases relative to their standard deviations
@@ -273,9 +274,9 @@ void check_drive(double rate_hz, double duration_s) {
   EXPECT_LT(worst_pos, 1e-6);
   EXPECT_LT(worst_rest, 1e-9);
   EXPECT_NEAR(fast.f.log_likelihood, ref.f.log_likelihood, 1e-9 * std::abs(ref.f.log_likelihood));
-  std::printf("  %s filter, %g Hz: max rel ||dP|| %.2e, max |dP_ij|/(sd_i sd_j) %.2e, max |d pos| %.2e m, "
+  std::printf("  %s filter, %g Hz, covariance span %g s: max rel ||dP|| %.2e, max |dP_ij|/(sd_i sd_j) %.2e, max |d pos| %.2e m, "
               "max |dx_i|/sd_i %.2e\n",
-              L::has_mount ? "aligned" : "standard", rate_hz, worst_p, worst_corr, worst_pos, worst_rest);
+              L::has_mount ? "aligned" : "standard", rate_hz, cov_period, worst_p, worst_corr, worst_pos, worst_rest);
 }
 
 }  // namespace
@@ -283,6 +284,49 @@ void check_drive(double rate_hz, double duration_s) {
 TEST(FastVsDense, AlignedDrive20Hz) { check_drive<AlignedLayout>(20.0, 600.0); }
 TEST(FastVsDense, AlignedDrive100Hz) { check_drive<AlignedLayout>(100.0, 300.0); }
 TEST(FastVsDense, StandardDrive20Hz) { check_drive<StandardLayout>(20.0, 600.0); }
+// The deferred covariance propagation (Filter::cov_period, imu.cov_rate_hz) has a dense reference too.
+TEST(FastVsDense, AlignedDrive100HzDeferredCovariance) { check_drive<AlignedLayout>(100.0, 300.0, 0.05); }
+
+// Deferring the covariance propagation to 20 Hz spans (the default imu.cov_rate_hz) on a 100 Hz IMU changes the
+// estimate by a small fraction of its own uncertainty and the SDs by a few per cent: it is the same first-order
+// model run at the span's rate, and the mechanization still integrates every interval.
+TEST(FastVsDense, DeferredCovarianceKeepsTheAccuracy) {
+  using L = AlignedLayout;
+  double worst_dx = 0.0, worst_sd = 0.0, err_every = 0.0, err_deferred = 0.0;
+  int checks = 0;
+  for (int seed : {31, 32}) {
+    sim::Scenario sc = sim::default_scenario();
+    sc.duration_s = 300.0;
+    sc.imu_rate_hz = 100.0;
+    const sim::SimOutput s = sim::simulate(sc, seed);
+    const FilterConfig cfg = default_config();
+    const std::size_t k0 = 1200;
+    Driver<L> every(s, cfg, k0, false, 0.0), deferred(s, cfg, k0, false, 0.05);
+    while (!every.done()) {
+      every.step();
+      deferred.step();
+      if (every.k % 100 != 0 || every.k < k0 + 6000) continue;  // every second after a minute
+      ++checks;
+      const auto P1 = every.f.current_P(), P2 = deferred.f.current_P();
+      const auto d = boxminus<L>(deferred.f.x, every.f.x);
+      for (int i = 0; i < L::N; ++i) {
+        worst_dx = std::max(worst_dx, std::abs(d(i)) / std::sqrt(P1(i, i)));
+        worst_sd = std::max(worst_sd, std::abs(std::sqrt(P2(i, i) / P1(i, i)) - 1.0));
+      }
+      const TruthSample& t = s.truth[every.k];
+      const Mat3 C_t_b_true = dcm_from_euler(t.roll, t.pitch, t.yaw);
+      err_every = std::max(err_every, rotation_angle_between(every.f.x.C_t_b(), C_t_b_true));
+      err_deferred = std::max(err_deferred, rotation_angle_between(deferred.f.x.C_t_b(), C_t_b_true));
+    }
+  }
+  std::printf("  100 Hz IMU, covariance every interval vs 20 Hz spans (%d checks): max |dx_i|/sd_i %.3f, max SD "
+              "ratio - 1 %.4f; largest vehicle attitude error %.3f vs %.3f deg\n",
+              checks, worst_dx, worst_sd, err_every / kDeg, err_deferred / kDeg);
+  EXPECT_GT(checks, 400);
+  EXPECT_LT(worst_dx, 0.25);
+  EXPECT_LT(worst_sd, 0.05);
+  EXPECT_LT(err_deferred, 1.1 * err_every + 0.05 * kDeg);
+}
 
 TEST(FastVsDense, RecorderGetsTheDensePhi) {
   using L = AlignedLayout;
