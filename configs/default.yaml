@@ -11,6 +11,7 @@ imu:
   gyro_bias_rw_deg_s_sqrt_s: 0.002  # gyro bias driving noise, deg/s/sqrt(s)
   acc_bias_tau_s: 600  # accelerometer bias correlation time (gauss_markov), s
   gyro_bias_tau_s: 600  # gyro bias correlation time (gauss_markov), s
+  cov_rate_hz: 20  # covariance propagated at most this often (every IMU interval is still mechanized; spans of whole intervals), Hz; 0 = at every IMU interval
   mount_rw_deg_sqrt_s: 0.05  # random walk of the phone-to-vehicle rotation, deg/sqrt(s)
 gnss:
   use_accuracy: true  # use the accuracy columns of gnss.csv

@@ -92,7 +92,9 @@ class Filter {
     p.dt = s1.time - s0.time;
     // Linearize at the start of the interval (the paper's Phi_k at z^_k|k and u~_k).
     const Vec3 f_mean = 0.5 * (p.f0 + p.f1);
-    if (cov_period > 0.0 && !recorder) {
+    // Deferred unless the interval alone fills the span (an IMU at or below the covariance rate: the plain path).
+    const bool defer = cov_period > 0.0 && !recorder && (pend_dt_ > 0.0 || 1.5 * p.dt < cov_period);
+    if (defer) {
       const EarthTerms e0 = earth_terms(x.nav);
       if (!(pend_dt_ > 0.0)) {
         pend_x_ = x;
