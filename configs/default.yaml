@@ -55,6 +55,7 @@ stationary:
   gyro_sd_deg_s: 0.5  # stationary: largest per-axis gyro SD over the window, deg/s
   acc_sd_mps2: 0.25  # stationary: largest per-axis accelerometer SD over the window, m/s^2
   max_speed_mps: 0.6  # stationary: GNSS (or estimated) speed below this, m/s
+  max_acc_h_mps2: 0.3  # stationary: window-mean horizontal specific force (t frame, bias-corrected) below this: a smooth braking to a stop is a constant force too, m/s^2
   zupt_sd_mps: 0.02  # zero-velocity update 1-sigma, m/s
   zaru_sd_deg_s: 0.3  # zero-rotation update 1-sigma (one raw gyro sample), deg/s
   hold_position_after_s: 2  # GNSS position updates paused after this long at a standstill, s

@@ -68,6 +68,7 @@ const std::vector<Key>& keys() {
       {"gyro_sd_deg_s", &FilterConfig::stat_gyro_sd, kDeg, "stationary: largest per-axis gyro SD over the window, deg/s", "stationary"},
       {"acc_sd_mps2", &FilterConfig::stat_acc_sd, 1.0, "stationary: largest per-axis accelerometer SD over the window, m/s^2", "stationary"},
       {"max_speed_mps", &FilterConfig::stat_max_speed, 1.0, "stationary: GNSS (or estimated) speed below this, m/s", "stationary"},
+      {"max_acc_h_mps2", &FilterConfig::stat_max_acc_h, 1.0, "stationary: window-mean horizontal specific force (t frame, bias-corrected) below this: a smooth braking to a stop is a constant force too, m/s^2", "stationary"},
       {"zupt_sd_mps", &FilterConfig::zupt_sd, 1.0, "zero-velocity update 1-sigma, m/s", "stationary"},
       {"zaru_sd_deg_s", &FilterConfig::zaru_sd, kDeg, "zero-rotation update 1-sigma (one raw gyro sample), deg/s", "stationary"},
       {"hold_position_after_s", &FilterConfig::stat_hold_pos_after_s, 1.0, "GNSS position updates paused after this long at a standstill, s", "stationary"},

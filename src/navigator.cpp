@@ -498,6 +498,15 @@ class Engine {
     const bool now = ((s.f_is_s - mf).cwiseAbs().maxCoeff() < 4.0 * cfg_.stat_acc_sd) &&
                      ((s.omega_is_s - mw).cwiseAbs().maxCoeff() < 4.0 * cfg_.stat_gyro_sd);
     if (!(sf < cfg_.stat_acc_sd && sw < cfg_.stat_gyro_sd && now)) return;
+    // A quiet window is not yet a standstill: the last second of a smooth braking to a stop is a nearly constant
+    // specific force too (seen: the detector fired at 0.36 m/s while decelerating at 1.6 m/s^2; the zero-velocity
+    // updates then tilted the attitude by 0.3 deg, which in a GNSS outage doubled the drift). At rest the mean
+    // specific force resolved in t is vertical up to the attitude error (0.2 deg: 0.03 m/s^2).
+    if (best_ >= 0) {
+      const Filter<L>& fb = hyps_[best_].f;
+      const Vec3 f_t = fb.x.nav.C_t_s * (mf - fb.x.b_a);
+      if (f_t.template head<2>().norm() >= cfg_.stat_max_acc_h) return;
+    }
     double speed = kNaN;
     if (s.time - last_fix_speed_time_ <= 2.0) speed = last_fix_speed_;
     if (!std::isfinite(speed) && best_ >= 0) speed = hyps_[best_].f.x.nav.v_ts_t.template head<2>().norm();

@@ -87,6 +87,7 @@ struct FilterConfig {
   double stat_gyro_sd = 0.5 * kDeg;     // rad/s (YAML gyro_sd_deg_s)
   double stat_acc_sd = 0.25;            // m/s^2 (YAML acc_sd_mps2)
   double stat_max_speed = 0.6;          // m/s
+  double stat_max_acc_h = 0.3;          // m/s^2: window-mean horizontal specific force (in t) below this
   double zupt_sd = 0.02;                // m/s, zero-velocity update 1-sigma
   double zaru_sd = 0.3 * kDeg;          // rad/s, zero-rotation update 1-sigma (one raw gyro sample)
   double stat_hold_pos_after_s = 2.0;   // s: GNSS position updates paused after this long at a standstill
