@@ -144,6 +144,10 @@ const double kGate3 = chi2_quantile(3, 0.9999), kGate1 = chi2_quantile(1, 0.9999
 
 void nhc(Filter<AlignedLayout>& f) { f.apply(models::nhc(f.x, cfg0().nhc_sd), 0.0, Model::Nhc); }
 void roll(Filter<AlignedLayout>& f) { f.apply(models::zero_roll(f.x, cfg0().roll_sd), 0.0, Model::Roll); }
+void nhc_roll(Filter<AlignedLayout>& f) {
+  f.apply_two(models::nhc(f.x, cfg0().nhc_sd), 0.0, Model::Nhc, models::zero_roll(f.x, cfg0().roll_sd), 0.0,
+              Model::Roll);
+}
 void pos(Filter<AlignedLayout>& f) {
   // a fix 2 m north-east of the estimate, gated like the navigator (it always passes)
   const earth::Radii R = earth::radii(f.x.nav.lat);
@@ -163,6 +167,8 @@ void course(Filter<AlignedLayout>& f) {
 void BM_Update_Nhc_Dense(benchmark::State& s) { update_bench(s, nhc, true); }
 void BM_Update_Nhc_Fast(benchmark::State& s) { update_bench(s, nhc, false); }
 void BM_Update_Roll_Dense(benchmark::State& s) { update_bench(s, roll, true); }
+void BM_Update_NhcRoll_Dense(benchmark::State& s) { update_bench(s, nhc_roll, true); }
+void BM_Update_NhcRoll_Fast(benchmark::State& s) { update_bench(s, nhc_roll, false); }
 void BM_Update_Roll_Fast(benchmark::State& s) { update_bench(s, roll, false); }
 void BM_Update_GnssPosition_Dense(benchmark::State& s) { update_bench(s, pos, true); }
 void BM_Update_GnssPosition_Fast(benchmark::State& s) { update_bench(s, pos, false); }
@@ -173,6 +179,8 @@ void BM_Update_GnssCourse_Fast(benchmark::State& s) { update_bench(s, course, fa
 BENCHMARK(BM_Update_Nhc_Dense);
 BENCHMARK(BM_Update_Nhc_Fast);
 BENCHMARK(BM_Update_Roll_Dense);
+BENCHMARK(BM_Update_NhcRoll_Dense);
+BENCHMARK(BM_Update_NhcRoll_Fast);
 BENCHMARK(BM_Update_Roll_Fast);
 BENCHMARK(BM_Update_GnssPosition_Dense);
 BENCHMARK(BM_Update_GnssPosition_Fast);

@@ -123,8 +123,11 @@ struct FilterDriver {
   }
 
   void pseudo() {
-    if (f.x.nav.v_ts_t.norm() >= cfg.pseudo_min_speed) f.apply(models::nhc(f.x, cfg.nhc_sd), 0.0, Model::Nhc);
-    f.apply(models::zero_roll(f.x, cfg.roll_sd), 0.0, Model::Roll);
+    // As the navigator: NHC and zero roll in one update when moving, zero roll alone otherwise.
+    if (f.x.nav.v_ts_t.norm() >= cfg.pseudo_min_speed)
+      f.apply_two(models::nhc(f.x, cfg.nhc_sd), 0.0, Model::Nhc, models::zero_roll(f.x, cfg.roll_sd), 0.0, Model::Roll);
+    else
+      f.apply(models::zero_roll(f.x, cfg.roll_sd), 0.0, Model::Roll);
   }
 
   /// One IMU epoch k -> k+1.

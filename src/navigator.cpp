@@ -362,7 +362,9 @@ class Engine {
       }
       P.template block<3, 3>(L::BA, L::BA).diagonal().setConstant(cfg_.acc_bias_sd0 * cfg_.acc_bias_sd0);
       P.template block<3, 3>(L::BG, L::BG).diagonal().setConstant(cfg_.gyro_bias_sd0 * cfg_.gyro_bias_sd0);
-      h.f.ekf.P = P;
+      // Exactly symmetric from the start: the updates and the predict keep exact symmetry but do not restore it
+      // (the products above, C_s_t (P_tb + P_ts) C_t_s, are symmetric only to rounding).
+      h.f.ekf.P = 0.5 * (P + P.transpose());
       h.f.cov_period = cfg_.cov_rate_hz > 0.0 ? 1.0 / cfg_.cov_rate_hz : 0.0;
       hyps_.push_back(std::move(h));
     }
@@ -462,15 +464,22 @@ class Engine {
   /// record_time finite: keep the NHC NIS for the handling detector (the single filter after the bank).
   void apply_pseudo(Filter<L>& f, double nhc_sd, double roll_sd, double record_time) {
     if (f.x.nav.v_ts_t.norm() >= cfg_.pseudo_min_speed) {
-      const UpdateResult r = f.apply(models::nhc(f.x, nhc_sd), pseudo_gate2_, Model::Nhc);
+      // NHC and zero roll in one update (sequential processing at one linearization point, one pass over P);
+      // the roll violation is correlated in distance, not time: at a standstill every update would repeat the same
+      // measurement of the same (nonzero) roll, so none is made.
+      UpdateResult r;
+      if (!stationary_)
+        r = f.apply_two(models::nhc(f.x, nhc_sd), pseudo_gate2_, Model::Nhc, models::zero_roll(f.x, roll_sd),
+                        pseudo_gate1_, Model::Roll).first;
+      else
+        r = f.apply(models::nhc(f.x, nhc_sd), pseudo_gate2_, Model::Nhc);
       if (std::isfinite(record_time)) {
         nis_hist_.emplace_back(record_time, r.nis);
         while (!nis_hist_.empty() && nis_hist_.front().first < record_time - cfg_.hd_nis_window_s) nis_hist_.pop_front();
         update_nis_mean();
       }
+      return;
     }
-    // The roll violation is correlated in distance, not time: at a standstill every update would repeat the same
-    // measurement of the same (nonzero) roll, so none is made.
     if (!stationary_) f.apply(models::zero_roll(f.x, roll_sd), pseudo_gate1_, Model::Roll);
   }
 
@@ -553,11 +562,14 @@ class Engine {
       f.ekf.predict(Phi, MatN(q.asDiagonal()));
     } else {
       // Phi = I + dt E_RV: Phi P Phi^T adds dt x (rows V) to rows R, then dt x (columns V) to columns R. The rows
-      // R are then copied from the columns R, so P stays exactly symmetric.
+      // R are then copied from the columns R and the R block symmetrized, so P stays exactly symmetric.
       MatN& P = f.ekf.P;
       P.template middleRows<3>(L::R) += dt * P.template middleRows<3>(L::V);
       P.template middleCols<3>(L::R) += dt * P.template middleCols<3>(L::V);
-      P.template middleRows<3>(L::R) = P.template middleCols<3>(L::R).transpose();
+      const Eigen::Matrix<double, 3, N> rows = P.template middleCols<3>(L::R).transpose();  // no aliasing
+      P.template middleRows<3>(L::R) = rows;
+      const Mat3 rr = P.template block<3, 3>(L::R, L::R);
+      P.template block<3, 3>(L::R, L::R) = 0.5 * (rr + rr.transpose());  // a + b == b + a: exactly symmetric
       P.diagonal() += q;
     }
     ++f.epochs;

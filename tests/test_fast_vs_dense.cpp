@@ -165,6 +165,78 @@ TEST(FastVsDense, EveryUpdateAndTheRetraction) {
   }
 }
 
+// NHC and zero roll in one update (Filter::apply_two, ErrorStateEkf::update_two) against sequential processing at
+// the same linearization point: the NHC update, then the roll update with its residual moved by the first
+// correction (r2 - H2 dx1) on the updated P. Both the fast and the dense two-group updates, and the gates: the
+// roll gated out alone leaves exactly the NHC update; the NHC gated out leaves the roll alone.
+TEST(FastVsDense, TwoMeasurementsInOneUpdateAreSequentialProcessing) {
+  using L = AlignedLayout;
+  using MatN = Eigen::Matrix<double, L::N, L::N>;
+  using VecN = Eigen::Matrix<double, L::N, 1>;
+  std::mt19937_64 rng(17);
+  int both = 0, first_only = 0, second_only = 0;
+  for (int trial = 0; trial < 60; ++trial) {
+    Nominal x = random_state(rng);
+    x.nav.v_ts_t.z() *= 0.1;
+    const MatN P0 = random_spd<L::N>(rng, typical_sd<L>());
+    const auto m1 = models::nhc(x, 0.3);
+    const auto m2 = models::zero_roll(x, 0.05);
+    // gates: none, the second's tiny (gated out), the first's tiny (gated out)
+    const int mode = trial % 3;
+    const double g1 = mode == 2 ? 1e-12 : 0.0, g2 = mode == 1 ? 1e-12 : 0.0;
+    // sequential reference, linear, one linearization point (column indices of the blocks)
+    auto cols_of = [](const auto& m) {
+      std::array<int, 3 * std::decay_t<decltype(m)>::kBlocks> c{};
+      for (int b = 0; b < std::decay_t<decltype(m)>::kBlocks; ++b)
+        for (int k = 0; k < 3; ++k) c[3 * b + k] = L::index(m.blocks[b]) + k;
+      return c;
+    };
+    ErrorStateEkf<L::N> seq;
+    seq.P = P0;
+    VecN dx_total = VecN::Zero(), dx;
+    const UpdateResult s1 = seq.update_dense<2, 9>(m1.r, m1.H, cols_of(m1), m1.R, g1, dx);
+    if (s1.applied) dx_total += dx;
+    Eigen::Matrix<double, 1, 1> r2 = m2.r;
+    for (int j = 0; j < 6; ++j) r2(0) -= m2.H(0, j) * dx_total(cols_of(m2)[j]);
+    const UpdateResult s2 = seq.update_dense<1, 6>(r2, m2.H, cols_of(m2), m2.R, g2, dx);
+    if (s2.applied) dx_total += dx;
+    for (bool dense : {false, true}) {
+      Filter<L> f;
+      f.x = x;
+      f.ekf.P = P0;
+      f.dense_reference = dense;
+      const auto [r1, rr2] = f.apply_two(m1, g1, Model::Nhc, m2, g2, Model::Roll);
+      ASSERT_EQ(r1.applied, s1.applied) << "trial " << trial;
+      ASSERT_EQ(rr2.applied, s2.applied) << "trial " << trial;
+      EXPECT_NEAR(r1.nis, s1.nis, 1e-10 * (1.0 + s1.nis));
+      if (s1.applied) {
+        EXPECT_NEAR(rr2.nis, s2.nis, 1e-9 * (1.0 + s2.nis));
+      }
+      EXPECT_LT(rel_diff<L::N>(f.ekf.P, seq.P), 1e-11);
+      EXPECT_LT(corr_diff<L::N>(f.ekf.P, seq.P), 1e-10);
+      Filter<L> ref;
+      ref.x = x;
+      ref.dense_reference = true;
+      ref.x = boxplus<L>(x, dx_total);
+      const VecN d = boxminus<L>(f.x, ref.x);
+      EXPECT_LT(d.template head<3>().norm(), 1e-7);
+      EXPECT_LT(d.template tail<15>().norm(), 1e-11);
+      EXPECT_EQ(f.counters[static_cast<int>(Model::Nhc)].updates, s1.applied ? 1 : 0);
+      EXPECT_EQ(f.counters[static_cast<int>(Model::Roll)].updates, s2.applied ? 1 : 0);
+      if (!dense) {
+        for (int i = 0; i < L::N; ++i)
+          for (int j = 0; j < L::N; ++j) ASSERT_EQ(f.ekf.P(i, j), f.ekf.P(j, i));  // exactly symmetric
+      }
+    }
+    both += s1.applied && s2.applied;
+    first_only += s1.applied && !s2.applied;
+    second_only += !s1.applied && s2.applied;
+  }
+  EXPECT_EQ(both, 20);
+  EXPECT_EQ(first_only, 20);
+  EXPECT_EQ(second_only, 20);
+}
+
 namespace {
 
 struct Recorder : StepRecorder<18> {
@@ -232,8 +304,11 @@ struct Driver {
     if constexpr (L::has_mount) {
       if (s1.time - last_pseudo >= 1.0 / cfg.pseudo_rate_hz - 1e-6) {
         last_pseudo = s1.time;
-        if (f.x.nav.v_ts_t.norm() >= cfg.pseudo_min_speed) f.apply(models::nhc(f.x, cfg.nhc_sd), 0.0, Model::Nhc);
-        f.apply(models::zero_roll(f.x, cfg.roll_sd), 0.0, Model::Roll);
+        if (f.x.nav.v_ts_t.norm() >= cfg.pseudo_min_speed)
+          f.apply_two(models::nhc(f.x, cfg.nhc_sd), 0.0, Model::Nhc, models::zero_roll(f.x, cfg.roll_sd), 0.0,
+                      Model::Roll);
+        else
+          f.apply(models::zero_roll(f.x, cfg.roll_sd), 0.0, Model::Roll);
       }
     }
     ++k;

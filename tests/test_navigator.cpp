@@ -206,3 +206,30 @@ TEST(Navigator, SummaryAndCliSayWhenATripFails) {
     EXPECT_NEAR(r.summary.bank.end_time - r.summary.bank.start_time, 3.0, 0.1);
   }
 }
+
+// The covariance stays exactly symmetric at every epoch, through the bank, the initial stop (stationary hold), the
+// pseudo-observations and the GNSS updates, both filters: the updates and predicts preserve exact symmetry (they do
+// not restore it), so the initial covariance must be exactly symmetric too (it was not: a product of rotations).
+TEST(NavigatorCovariance, ExactlySymmetricAtEveryEpoch) {
+  sim::Scenario sc = sim::default_scenario();
+  sc.duration_s = 150.0;
+  const sim::SimOutput s = sim::simulate(sc, 3);
+  for (FilterKind kind : {FilterKind::Aligned, FilterKind::Standard}) {
+    FilterConfig cfg = default_config();
+    cfg.filter = kind;
+    Navigator nav(cfg);
+    std::size_t g = 0;
+    long checked = 0;
+    for (const ImuSample& m : s.imu.samples) {
+      while (g < s.gnss.fixes.size() && s.gnss.fixes[g].time <= m.time) nav.push_gnss(s.gnss.fixes[g++]);
+      nav.push_imu(m);
+      if (!nav.initialized()) continue;
+      const std::vector<double> P = nav.covariance();
+      const int n = nav.state_dim();
+      for (int i = 0; i < n; ++i)
+        for (int j = 0; j < i; ++j) ASSERT_EQ(P[i * n + j], P[j * n + i]) << "t " << m.time << " (" << i << ", " << j << ")";
+      ++checked;
+    }
+    EXPECT_GT(checked, 2000);
+  }
+}

@@ -49,6 +49,68 @@ class ErrorStateEkf {
   template <int M, int K>
   UpdateResult update(const Eigen::Matrix<double, M, 1>& r, const Eigen::Matrix<double, M, K>& H,
                       const std::array<int, K>& cols, const Eigen::Matrix<double, M, M>& R, double gate, VecN& dx) {
+    UpdateResult res, unused;
+    update_rows<M, K>(r, H, cols, R, M, gate, 0.0, dx, res, unused);
+    return res;
+  }
+
+  /// Two measurements with independent noise (R block diagonal), rows [0, M1) and [M1, M), in one pass over P:
+  /// the same as updating with the first and then with the second at the same linearization point (sequential
+  /// processing), each with its own gate. The Cholesky factor of the stacked S makes it exact: z = Lc^-1 r splits
+  /// into the first measurement's whitened innovation and the second's given the first, so nis1 (first) and nis2
+  /// (the second's NIS after the first update, what sequential processing would see) come out separately, and
+  /// dropping the second means dropping the trailing columns of W. Returns the rows applied: M (both), M1 (the
+  /// second gated out), 0 (the first gated out or S not positive definite: then nothing was applied, and the
+  /// caller applies the second alone, as sequential processing would).
+  template <int M, int K>
+  int update_two(const Eigen::Matrix<double, M, 1>& r, const Eigen::Matrix<double, M, K>& H,
+                 const std::array<int, K>& cols, const Eigen::Matrix<double, M, M>& R, int M1, double gate1,
+                 double gate2, VecN& dx, UpdateResult& res1, UpdateResult& res2) {
+    return update_rows<M, K>(r, H, cols, R, M1, gate1, gate2, dx, res1, res2);
+  }
+
+ private:
+  template <int M, int A>
+  void apply_rows(const Eigen::Matrix<double, N, M>& U, const double (&Lc)[M][M], const double (&z)[M], VecN& dx) {
+    // W = U Lc^-T (so that K = U S^-1 = W Lc^-1): W(:, a) = (U(:, a) - sum_c<a W(:, c) Lc(a, c)) / Lc(a, a).
+    Eigen::Matrix<double, N, A> W;
+    for (int a = 0; a < A; ++a) {
+      VecN w = U.col(a);
+      for (int c = 0; c < a; ++c) w.noalias() -= W.col(c) * Lc[a][c];
+      W.col(a) = w * (1.0 / Lc[a][a]);
+    }
+    // dx = K r = W z;  P <- P - K S K^T = P - W W^T (the applied columns of W).
+    dx.noalias() = W.col(0) * z[0];
+    for (int a = 1; a < A; ++a) dx.noalias() += W.col(a) * z[a];
+    // Every entry by the same chain of fused multiply-adds, P(i, j) = fma(W(i, a), -W(j, a), P(i, j)) for
+    // a = 0..A-1: the mirror entry gets the bitwise identical products (multiplication commutes, negation is
+    // exact) and one rounding each, so P stays exactly symmetric with no mirroring pass, and the loop over a
+    // column vectorizes whole.
+    double* const Pd = P.data();
+    const double* const Wd = W.data();
+    for (int j = 0; j < N; ++j) {
+      double* const pj = Pd + N * j;
+      for (int a = 0; a < A; ++a) {
+        const double* const wa = Wd + N * a;
+        const double wja = -wa[j];
+        for (int i = 0; i < N; ++i) pj[i] = std::fma(wa[i], wja, pj[i]);
+      }
+    }
+  }
+  /// apply_rows<M, A> for the runtime A = Ma < M.
+  template <int M, int A = M - 1>
+  void dispatch_rows(int Ma, const Eigen::Matrix<double, N, M>& U, const double (&Lc)[M][M], const double (&z)[M],
+                     VecN& dx) {
+    if (Ma == A) apply_rows<M, A>(U, Lc, z, dx);
+    else if constexpr (A > 1) dispatch_rows<M, A - 1>(Ma, U, Lc, z, dx);
+  }
+
+  template <int M, int K>
+  int update_rows(const Eigen::Matrix<double, M, 1>& r, const Eigen::Matrix<double, M, K>& H,
+                  const std::array<int, K>& cols, const Eigen::Matrix<double, M, M>& R, int M1, double gate1,
+                  double gate2, VecN& dx, UpdateResult& res1, UpdateResult& res2) {
+    res1 = UpdateResult{};
+    res2 = UpdateResult{};
     // U = P H^T (N x M) from the touched columns of P: U(:, m) = sum_j P(:, cols[j]) H(m, j).
     Eigen::Matrix<double, N, M> U;
     for (int m = 0; m < M; ++m) {
@@ -71,58 +133,41 @@ class ErrorStateEkf {
         double v = 0.5 * (S(a, b) + S(b, a));
         for (int c = 0; c < b; ++c) v -= Lc[a][c] * Lc[b][c];
         if (a == b) {
-          if (!(v > 0.0)) return UpdateResult{};
+          if (!(v > 0.0)) return 0;
           Lc[a][a] = std::sqrt(v);
         } else {
           Lc[a][b] = v / Lc[b][b];
         }
       }
     }
-    // z = Lc^-1 r; NIS = |z|^2; log det S = 2 log prod Lc(i, i).
+    // z = Lc^-1 r; NIS = |z|^2; log det S = 2 log prod Lc(i, i); per group.
     double z[M];
-    double nis = 0.0, diag = 1.0;
+    double nis[2] = {0.0, 0.0}, diag[2] = {1.0, 1.0};
     for (int a = 0; a < M; ++a) {
       double v = r(a);
       for (int c = 0; c < a; ++c) v -= Lc[a][c] * z[c];
       z[a] = v / Lc[a][a];
-      nis += z[a] * z[a];
-      diag *= Lc[a][a];
+      nis[a < M1 ? 0 : 1] += z[a] * z[a];
+      diag[a < M1 ? 0 : 1] *= Lc[a][a];
     }
-    UpdateResult res;
-    res.nis = nis;
-    if (compute_likelihood)
-      res.log_likelihood = -0.5 * (nis + 2.0 * std::log(diag) + M * 1.8378770664093454836);  // log(2 pi)
-    if (gate > 0.0 && res.nis > gate) return res;
-    // W = U Lc^-T (so that K = U S^-1 = W Lc^-1): W(:, a) = (U(:, a) - sum_c<a W(:, c) Lc(a, c)) / Lc(a, a).
-    Eigen::Matrix<double, N, M> W;
-    for (int a = 0; a < M; ++a) {
-      VecN w = U.col(a);
-      for (int c = 0; c < a; ++c) w.noalias() -= W.col(c) * Lc[a][c];
-      W.col(a) = w * (1.0 / Lc[a][a]);
+    res1.nis = nis[0];
+    res2.nis = nis[1];
+    if (compute_likelihood) {
+      constexpr double kLog2Pi = 1.8378770664093454836;
+      res1.log_likelihood = -0.5 * (nis[0] + 2.0 * std::log(diag[0]) + M1 * kLog2Pi);
+      if (M1 < M) res2.log_likelihood = -0.5 * (nis[1] + 2.0 * std::log(diag[1]) + (M - M1) * kLog2Pi);
     }
-    // dx = K r = W z;  P <- P - K S K^T = P - W W^T, on the upper triangle (column j, rows 0..j), mirrored
-    // into the lower one: P stays exactly symmetric whatever the vectorizer does with the loop's tail (a fused
-    // multiply-add on some entries and not on their mirror images broke exact symmetry otherwise).
-    dx.noalias() = W.col(0) * z[0];
-    for (int a = 1; a < M; ++a) dx.noalias() += W.col(a) * z[a];
-    // Every entry by the same chain of fused multiply-adds, P(i, j) = fma(W(i, a), -W(j, a), P(i, j)) for
-    // a = 0..M-1: the mirror entry gets the bitwise identical products (multiplication commutes, negation is
-    // exact) and one rounding each, so P stays exactly symmetric with no mirroring pass, and the loop over a
-    // column vectorizes whole.
-    double* const Pd = P.data();
-    const double* const Wd = W.data();
-    for (int j = 0; j < N; ++j) {
-      double* const pj = Pd + N * j;
-      for (int a = 0; a < M; ++a) {
-        const double* const wa = Wd + N * a;
-        const double wja = -wa[j];
-        for (int i = 0; i < N; ++i) pj[i] = std::fma(wa[i], wja, pj[i]);
-      }
-    }
-    res.applied = true;
-    return res;
+    if (gate1 > 0.0 && nis[0] > gate1) return 0;
+    const int Ma = (M1 < M && gate2 > 0.0 && nis[1] > gate2) ? M1 : M;  // rows applied
+    // The tail with the number of applied rows known at compile time (unrolled, vectorized loops).
+    if (Ma == M) apply_rows<M, M>(U, Lc, z, dx);
+    else if constexpr (M > 1) dispatch_rows<M>(Ma, U, Lc, z, dx);
+    res1.applied = true;
+    res2.applied = Ma == M && M1 < M;
+    return Ma;
   }
 
+ public:
   /// The dense reference of update(): Eigen LLT of S, K = U S^-1, P <- P - K U^T, symmetrized.
   template <int M, int K>
   UpdateResult update_dense(const Eigen::Matrix<double, M, 1>& r, const Eigen::Matrix<double, M, K>& H,
@@ -152,6 +197,49 @@ class ErrorStateEkf {
     P = 0.5 * (P + P.transpose()).eval();
     res.applied = true;
     return res;
+  }
+
+  /// The dense reference of update_two(): the gating from S's leading block (the first measurement alone) and the
+  /// stacked NIS (nis2 = total - nis1), then update_dense over the rows applied.
+  template <int M, int K>
+  int update_two_dense(const Eigen::Matrix<double, M, 1>& r, const Eigen::Matrix<double, M, K>& H,
+                       const std::array<int, K>& cols, const Eigen::Matrix<double, M, M>& R, int M1, double gate1,
+                       double gate2, VecN& dx, UpdateResult& res1, UpdateResult& res2) {
+    res1 = UpdateResult{};
+    res2 = UpdateResult{};
+    Eigen::Matrix<double, N, M> U = Eigen::Matrix<double, N, M>::Zero();
+    for (int j = 0; j < K; ++j) U.noalias() += P.col(cols[j]) * H.col(j).transpose();
+    Eigen::Matrix<double, M, M> S = R;
+    for (int j = 0; j < K; ++j) S.noalias() += H.col(j) * U.row(cols[j]);
+    S = 0.5 * (S + S.transpose()).eval();
+    const Eigen::MatrixXd S11 = S.topLeftCorner(M1, M1);
+    Eigen::LLT<Eigen::MatrixXd> l1(S11);
+    Eigen::LLT<Eigen::Matrix<double, M, M>> la(S);
+    if (l1.info() != Eigen::Success || la.info() != Eigen::Success) return 0;
+    const Eigen::VectorXd r1 = r.head(M1);
+    res1.nis = r1.dot(l1.solve(r1));
+    const double nis_all = r.dot(la.solve(r));
+    res2.nis = nis_all - res1.nis;
+    double ld1 = 0.0, lda = 0.0;
+    for (int i = 0; i < M1; ++i) ld1 += 2.0 * std::log(l1.matrixLLT()(i, i));
+    for (int i = 0; i < M; ++i) lda += 2.0 * std::log(la.matrixLLT()(i, i));
+    constexpr double kLog2Pi = 1.8378770664093454836;
+    if (compute_likelihood) {
+      res1.log_likelihood = -0.5 * (res1.nis + ld1 + M1 * kLog2Pi);
+      if (M1 < M) res2.log_likelihood = -0.5 * (res2.nis + (lda - ld1) + (M - M1) * kLog2Pi);
+    }
+    if (gate1 > 0.0 && res1.nis > gate1) return 0;
+    const int Ma = (M1 < M && gate2 > 0.0 && res2.nis > gate2) ? M1 : M;
+    const Eigen::MatrixXd Sa = S.topLeftCorner(Ma, Ma);
+    Eigen::LLT<Eigen::MatrixXd> ls(Sa);
+    const Eigen::MatrixXd Ua = U.leftCols(Ma);
+    const Eigen::MatrixXd Kg = ls.solve(Ua.transpose()).transpose();
+    dx = Kg * r.head(Ma);
+    P -= Kg * Ua.transpose();
+    P = 0.5 * (P + P.transpose()).eval();
+    res1.applied = true;
+    res2.applied = Ma == M && M1 < M;
+    return Ma;
   }
 };
 

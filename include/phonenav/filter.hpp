@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <array>
+#include <utility>
 
 #include "phonenav/config.hpp"
 #include "phonenav/ekf.hpp"
@@ -168,11 +169,19 @@ class Filter {
     VecN dx;
     if (dense_reference) res = ekf.template update_dense<M, 3 * B>(m.r, m.H, cols, m.R, gate, dx);
     else res = ekf.template update<M, 3 * B>(m.r, m.H, cols, m.R, gate, dx);
-    ModelCounter& c = counters[static_cast<int>(which)];
-    log_likelihood += res.log_likelihood;
     if (res.applied) {
       if (dense_reference) x = boxplus<L>(x, dx);
       else boxplus_in_place(x, dx);
+    }
+    count(res, which);
+    return res;
+  }
+
+  /// The model's counters and the likelihood for one update result.
+  void count(const UpdateResult& res, Model which) {
+    ModelCounter& c = counters[static_cast<int>(which)];
+    log_likelihood += res.log_likelihood;
+    if (res.applied) {
       ++c.updates;
       c.nis_sum += res.nis;
       c.rejected_run = 0;
@@ -180,7 +189,56 @@ class Filter {
       ++c.rejected;
       c.longest_rejected_run = std::max(c.longest_rejected_run, ++c.rejected_run);
     }
-    return res;
+  }
+
+  /// Two measurements in one update (ErrorStateEkf::update_two: sequential processing at one linearization
+  /// point, one pass over P, one retraction), e.g. NHC and zero roll. The second's blocks must be among the
+  /// first's; otherwise, or when either is invalid, the two are applied one after the other.
+  template <class Lin1, class Lin2>
+  std::pair<UpdateResult, UpdateResult> apply_two(const Lin1& m1, double gate1, Model which1, const Lin2& m2,
+                                                  double gate2, Model which2) {
+    constexpr int M1 = Lin1::kRows, M2 = Lin2::kRows, B1 = Lin1::kBlocks, B2 = Lin2::kBlocks;
+    constexpr int M = M1 + M2, K = 3 * B1;
+    std::array<int, B2> where{};
+    bool nested = m1.valid && m2.valid;
+    for (int b = 0; b < B2 && nested; ++b) {
+      where[b] = -1;
+      for (int c = 0; c < B1; ++c)
+        if (m1.blocks[c] == m2.blocks[b]) where[b] = c;
+      nested = where[b] >= 0;
+    }
+    std::array<int, K> cols{};
+    for (int b = 0; b < B1 && nested; ++b) {
+      const int base = L::index(m1.blocks[b]);
+      if (base < 0) nested = false;
+      for (int k = 0; k < 3; ++k) cols[3 * b + k] = base + k;
+    }
+    if (!nested) {
+      UpdateResult r1 = apply(m1, gate1, which1);
+      return {r1, apply(m2, gate2, which2)};
+    }
+    flush_predict();
+    Eigen::Matrix<double, M, 1> r;
+    r << m1.r, m2.r;
+    Eigen::Matrix<double, M, K> H = Eigen::Matrix<double, M, K>::Zero();
+    H.template topRows<M1>() = m1.H;
+    for (int b = 0; b < B2; ++b) H.template block<M2, 3>(M1, 3 * where[b]) = m2.H.template middleCols<3>(3 * b);
+    Eigen::Matrix<double, M, M> R = Eigen::Matrix<double, M, M>::Zero();
+    R.template topLeftCorner<M1, M1>() = m1.R;
+    R.template bottomRightCorner<M2, M2>() = m2.R;
+    VecN dx;
+    UpdateResult r1, r2;
+    const int rows = dense_reference ? ekf.template update_two_dense<M, K>(r, H, cols, R, M1, gate1, gate2, dx, r1, r2)
+                                     : ekf.template update_two<M, K>(r, H, cols, R, M1, gate1, gate2, dx, r1, r2);
+    if (rows == 0) {  // the first gated out (or S not positive definite): the second alone, as sequentially
+      count(r1, which1);
+      return {r1, apply(m2, gate2, which2)};
+    }
+    if (dense_reference) x = boxplus<L>(x, dx);
+    else boxplus_in_place(x, dx);
+    count(r1, which1);
+    count(r2, which2);
+    return {r1, r2};
   }
 
   /// x <- x (+) dx in place (the same retraction as boxplus<L>, error_state.hpp; agrees to rounding). sin/cos of
