@@ -75,7 +75,7 @@ class Filter {
   /// predict_dense, update_dense, boxplus); the two agree to rounding (tests/test_fast_vs_dense.cpp).
   bool dense_reference = false;
 
-  /// Deferred covariance propagation (config `filter.cov_rate_hz`): > 0 propagates P over spans of at least this
+  /// Deferred covariance propagation (config `imu.cov_rate_hz`): > 0 propagates P over spans of at least this
   /// many seconds, while every IMU interval is still mechanized. Phi over a span is linearized at the span's start
   /// (the nominal and Earth terms there) with the span's mean specific force resolved in t, and Qd integrates the
   /// span: the same first-order model as a filter run at the span's rate. 0 (default): every interval. Ignored
@@ -161,20 +161,30 @@ class Filter {
     flush_predict();
     constexpr int M = Lin::kRows, B = Lin::kBlocks;
     std::array<int, 3 * B> cols{};
-    for (int b = 0; b < B; ++b) {
-      const int base = L::index(m.blocks[b]);
-      if (base < 0) return res;  // the model touches a block this layout does not have
-      for (int k = 0; k < 3; ++k) cols[3 * b + k] = base + k;
-    }
+    if (!block_columns(m, cols)) return res;  // the model touches a block this layout does not have
     VecN dx;
     if (dense_reference) res = ekf.template update_dense<M, 3 * B>(m.r, m.H, cols, m.R, gate, dx);
     else res = ekf.template update<M, 3 * B>(m.r, m.H, cols, m.R, gate, dx);
-    if (res.applied) {
-      if (dense_reference) x = boxplus<L>(x, dx);
-      else boxplus_in_place(x, dx);
-    }
+    if (res.applied) retract(dx);
     count(res, which);
     return res;
+  }
+
+  /// The error-state columns of a model's Jacobian blocks; false when the layout lacks one of them.
+  template <class Lin>
+  static bool block_columns(const Lin& m, std::array<int, 3 * Lin::kBlocks>& cols) {
+    for (int b = 0; b < Lin::kBlocks; ++b) {
+      const int base = L::index(m.blocks[b]);
+      if (base < 0) return false;
+      for (int k = 0; k < 3; ++k) cols[3 * b + k] = base + k;
+    }
+    return true;
+  }
+
+  /// x <- x (+) dx by the path in use (dense reference or in place).
+  void retract(const VecN& dx) {
+    if (dense_reference) x = boxplus<L>(x, dx);
+    else boxplus_in_place(x, dx);
   }
 
   /// The model's counters and the likelihood for one update result.
@@ -208,11 +218,7 @@ class Filter {
       nested = where[b] >= 0;
     }
     std::array<int, K> cols{};
-    for (int b = 0; b < B1 && nested; ++b) {
-      const int base = L::index(m1.blocks[b]);
-      if (base < 0) nested = false;
-      for (int k = 0; k < 3; ++k) cols[3 * b + k] = base + k;
-    }
+    nested = nested && block_columns(m1, cols);
     if (!nested) {
       UpdateResult r1 = apply(m1, gate1, which1);
       return {r1, apply(m2, gate2, which2)};
@@ -234,8 +240,7 @@ class Filter {
       count(r1, which1);
       return {r1, apply(m2, gate2, which2)};
     }
-    if (dense_reference) x = boxplus<L>(x, dx);
-    else boxplus_in_place(x, dx);
+    retract(dx);
     count(r1, which1);
     count(r2, which2);
     return {r1, r2};
