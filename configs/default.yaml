@@ -72,6 +72,9 @@ handling:
   settle_s: 2  # for this long, s
   still_distance_m: 5  # a car that moved less during the event kept its attitude, m
   same_mount_deg: 6  # a new mount this close to the old one keeps the old estimate, deg
+  lookback_s: 1.5  # a detected event's onset is searched this far back; run output is held back this long to re-mark its rows, s
+  onset_fraction: 0.15  # the onset: where the horizontal rate, vertical force deviation and yaw acceleration were last below this fraction of their thresholds
+  onset_margin_s: 0.3  # the onset is put this long before that (the start of a motion too slow for any test), s
 status:
   mount_converged_sd_deg: 2  # status nav once the mount rotation SD (largest principal axis) is below, deg
   max_imu_gap_s: 0.5  # IMU gaps longer than this are bridged, not integrated, s

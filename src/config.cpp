@@ -83,6 +83,9 @@ const std::vector<Key>& keys() {
       {"settle_s", &FilterConfig::hd_settle_s, 1.0, "for this long, s", "handling"},
       {"still_distance_m", &FilterConfig::hd_still_dist, 1.0, "a car that moved less during the event kept its attitude, m", "handling"},
       {"same_mount_deg", &FilterConfig::hd_same_deg, kDeg, "a new mount this close to the old one keeps the old estimate, deg", "handling"},
+      {"lookback_s", &FilterConfig::hd_lookback_s, 1.0, "a detected event's onset is searched this far back; run output is held back this long to re-mark its rows, s", "handling"},
+      {"onset_fraction", &FilterConfig::hd_onset_fraction, 1.0, "the onset: where the horizontal rate, vertical force deviation and yaw acceleration were last below this fraction of their thresholds", "handling"},
+      {"onset_margin_s", &FilterConfig::hd_onset_margin_s, 1.0, "the onset is put this long before that (the start of a motion too slow for any test), s", "handling"},
       {"mount_converged_sd_deg", &FilterConfig::mount_converged_sd, kDeg, "status nav once the mount rotation SD (largest principal axis) is below, deg", "status"},
       {"max_imu_gap_s", &FilterConfig::max_imu_gap_s, 1.0, "IMU gaps longer than this are bridged, not integrated, s", "status"},
   };
@@ -174,6 +177,10 @@ FilterConfig from_node(const YAML::Node& root, const std::string& name) {
   if (c.gnss_reaccept_after != std::floor(c.gnss_reaccept_after))
     throw ConfigError(name + ": gnss.reaccept_after must be a whole number");
   if (c.pseudo_rate_hz <= 0.0) throw ConfigError(name + ": pseudo.rate_hz must be positive");
+  if (c.hd_lookback_s < 0.0 || c.hd_lookback_s > 10.0) throw ConfigError(name + ": handling.lookback_s must be in [0, 10]");
+  if (!(c.hd_onset_fraction > 0.0 && c.hd_onset_fraction <= 1.0))
+    throw ConfigError(name + ": handling.onset_fraction must be in (0, 1]");
+  if (c.hd_onset_margin_s < 0.0) throw ConfigError(name + ": handling.onset_margin_s must not be negative");
   return c;
 }
 

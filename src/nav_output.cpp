@@ -151,7 +151,8 @@ nlohmann::json summary_json(const NavSummary& s, const NavEpoch& last, const Fil
   }
   json hd = json::array();
   for (const HandlingRecord& r : s.handling)
-    hd.push_back({{"t_start", num(r.t_start)},
+    hd.push_back({{"t_onset", num(r.t_onset)},
+                  {"t_start", num(r.t_start)},
                   {"t_quiet", num(r.t_quiet)},
                   {"t_reinit", num(r.t_reinit)},
                   {"trigger", r.trigger},
@@ -159,8 +160,9 @@ nlohmann::json summary_json(const NavSummary& s, const NavEpoch& last, const Fil
                   {"mount_kept", r.mount_kept},
                   {"mount_change_deg", num(rad2deg(r.mount_change))}});
   j["handling"] = {{"events", s.handling_events}, {"list", hd},
-                   {"note", "the phone handled mid-drive: detected at t_start, at rest again at t_quiet, mount "
-                            "re-estimated at t_reinit (docs/handling.md); list holds the first 1000"}};
+                   {"note", "the phone handled mid-drive: estimated to begin at t_onset (nav.csv rows from it on "
+                            "are handling), detected at t_start, at rest again at t_quiet, mount re-estimated at "
+                            "t_reinit (docs/handling.md); list holds the first 1000"}};
   j["stationary_epochs"] = s.stationary_epochs;
   // Failure flags: a trip must not fail silently.
   json problems = json::array();

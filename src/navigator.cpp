@@ -529,7 +529,10 @@ class Engine {
   void update_handling(const ImuSample& s, double dt) {
     // Not while the bank runs: the phone's tilt is still settling (its error times the yaw rate looks like a
     // horizontal rotation), and there is no single mount to lose yet.
-    if (!cfg_.handling_enabled || best_ < 0 || bank_running_ || !(dt > 0.0)) return;
+    if (!cfg_.handling_enabled || best_ < 0 || bank_running_ || !(dt > 0.0)) {
+      departed_since_ = kNaN;
+      return;
+    }
     const Filter<L>& fb = hyps_[best_].f;
     // Snapshots of every hypothesis' vehicle attitude every 0.25 s, kept 1.5 s: the attitude from before the
     // phone started to move (the detector fires a little after).
@@ -588,14 +591,33 @@ class Engine {
     const double swd = n0 > 0 ? 3.0 * cfg_.gyro_arw / std::sqrt(dt) * std::sqrt(1.0 / n1 + 1.0 / n0) / T : 0.0;
     const char* trig = nullptr;
     const double tilt_thr = cfg_.hd_rate_h * T + 3.0 * cfg_.gyro_arw * std::sqrt(4.0 * T);
-    if (rate_h > cfg_.hd_rate_h + sw || tilt_sum_.norm() > tilt_thr) trig = "rotation";
+    double trig_window = T;  // the averaging window of the test that fired
+    if (rate_h > cfg_.hd_rate_h + sw) trig = "rotation";
+    else if (tilt_sum_.norm() > tilt_thr) trig = "rotation", trig_window = 4.0 * T;
     else if (rate_v > cfg_.hd_rate_v + sw) trig = "yaw_rate";
-    else if (yaw_acc > cfg_.hd_accel_v + swd) trig = "yaw_accel";
+    else if (yaw_acc > cfg_.hd_accel_v + swd) trig = "yaw_accel", trig_window = 2.0 * T;
     else if (acc_v > cfg_.hd_acc_v + sf) trig = "vertical_force";
     else if (acc_h > cfg_.hd_acc_h + sf) trig = "horizontal_force";
-    else if (nis > cfg_.hd_nis) trig = "nhc_nis";
+    else if (nis > cfg_.hd_nis) trig = "nhc_nis", trig_window = cfg_.hd_nis_window_s;
     if (!handling_) {
-      if (trig) start_handling(trig, s.time);
+      // The onset: the run of epochs before the detection in which the horizontal rate, the vertical force
+      // deviation or the yaw acceleration exceeded onset_fraction of its threshold (docs/handling.md, "Rows inside
+      // an event before detection"). Not the yaw rate or the horizontal force: a car's own turns and braking.
+      const double fr = cfg_.hd_onset_fraction;
+      const bool departed = rate_h > fr * cfg_.hd_rate_h + sw || acc_v > fr * cfg_.hd_acc_v + sf ||
+                            yaw_acc > fr * cfg_.hd_accel_v + swd;
+      if (!departed) departed_since_ = kNaN;
+      else if (!std::isfinite(departed_since_)) departed_since_ = s.time;
+      if (trig) {
+        // A statistic averaged over W seconds that is raised at time t was raised by samples after t - W; the
+        // margin covers the start of the motion too slow for any statistic. W is smooth_s when that run began
+        // before the detection, else the averaging window of the test that fired (the accumulated tilt:
+        // 4 smooth_s; the yaw acceleration: 2 smooth_s; the NHC NIS: nis_window_s). At most lookback_s back.
+        const bool run = std::isfinite(departed_since_);
+        const double t0 = run ? departed_since_ : s.time, W = run ? T : trig_window;
+        const double onset = std::max(t0 - W - cfg_.hd_onset_margin_s, s.time - std::max(0.0, cfg_.hd_lookback_s));
+        start_handling(trig, s.time, std::min(onset, s.time));
+      }
       return;
     }
     hd_dist_ += fb.x.nav.v_ts_t.template head<2>().norm() * dt;
@@ -609,8 +631,10 @@ class Engine {
     if (s.time - quiet_since_ >= cfg_.hd_settle_s) try_reinit(s.time);
   }
 
-  void start_handling(const char* trigger, double t) {
+  void start_handling(const char* trigger, double t, double onset) {
     handling_ = true;
+    onset_ = onset;
+    departed_since_ = kNaN;
     quiet_since_ = kNaN;
     hd_dist_ = 0.0;
     nis_hist_.clear();
@@ -626,6 +650,7 @@ class Engine {
     if (sum_.handling.size() < NavSummary::kMaxHandlingRecords) {
       HandlingRecord r;
       r.t_start = t;
+      r.t_onset = onset;
       r.trigger = trigger;
       sum_.handling.push_back(r);
     }
@@ -692,6 +717,7 @@ class Engine {
       rec->mount_change = change_best;
     }
     handling_ = false;
+    onset_ = kNaN;
     quiet_since_ = kNaN;
     nis_hist_.clear();
     tilt_.clear();
@@ -778,6 +804,7 @@ class Engine {
     fill_epoch(f);
     epoch_.hypothesis = bank_running_ ? best_ : winner_index_;
     epoch_.hypothesis_weight = weights_[best_];
+    epoch_.handling_onset = handling_ ? onset_ : kNaN;
     if (handling_) {
       epoch_.status = NavStatus::Handling;
     } else if (bank_running_) {
@@ -830,6 +857,8 @@ class Engine {
   std::deque<Snapshot> snaps_;
   std::vector<Mat3> pre_C_t_b_, pre_P_tb_;
   bool handling_ = false;
+  double onset_ = kNaN;           // the current event's estimated start
+  double departed_since_ = kNaN;  // before detection: start of the run of epochs above the onset thresholds
   double quiet_since_ = kNaN;
   double hd_dist_ = 0.0;
 

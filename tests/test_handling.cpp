@@ -3,9 +3,11 @@
 // Simulator: handling events move the phone relative to the car with an IMU consistent with the truth (checked by
 // strapdown integration of the noise-free IMU against the truth phone attitude C_t_b C_b_s(t)); reversing flips the
 // GNSS course. Navigator: over 50 seeded 10-minute drives with one to three handling events each, the mount error
-// 60 s after each event is below 3 deg in at least 90 % of the events and no row is reported valid once the phone
-// has moved; a 5-minute stop leaves the vehicle yaw within 0.5 deg; a trip may start parked for minutes or without
-// GNSS; reversing never flips the heading. Statistical tests print the figures they reach.
+// 60 s after each event is below 3 deg in at least 90 % of the events and no row during an event (the simulator's
+// truth of the event spans) is reported valid: run_filter back-dates each detection to the event's estimated onset
+// (run_stream.hpp), and a push-style user gets the same rows from NavEpoch::handling_onset; a 5-minute stop leaves
+// the vehicle yaw within 0.5 deg; a trip may start parked for minutes or without GNSS; reversing never flips the
+// heading. Statistical tests print the figures they reach.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -14,6 +16,7 @@
 #include "phonenav/earth.hpp"
 #include "phonenav/mechanization.hpp"
 #include "phonenav/navigator.hpp"
+#include "phonenav/run.hpp"
 #include "phonenav/sim/simulator.hpp"
 #include "test_util.hpp"
 
@@ -169,50 +172,84 @@ TEST(ReversingSim, SpeedGoesNegativeAndTheCourseFlips) {
 // Navigator: the phone handled mid-drive
 
 TEST(Handling, MountReestimatedAfterEveryEventOver50Seeds) {
+  // The rows as the CLI and Python's run() report them: run_filter's output, in which a detection re-marks the
+  // rows from the event's estimated onset on (run_stream.hpp). Every row is checked against the simulator's truth
+  // of the event spans.
   const sim::Scenario sc = handling_scenario();
   const FilterConfig cfg = default_config();
-  int events = 0, good = 0, detected = 0, false_alarms = 0, valid_rows_in_events = 0, valid_rows_moved = 0;
-  double max_moved_valid = 0.0;  // deg the phone had moved from its place in a row still reported valid
+  int events = 0, good = 0, detected = 0, false_alarms = 0, valid_rows_in_events = 0, over_marked = 0;
+  long rows_in_events = 0, remarked_rows = 0;
   double worst_latency = 0.0, sum_err = 0.0, worst_err = 0.0;
+  double worst_back = 0.0, sum_back = 0.0;            // detection - onset (s)
+  double least_lead = 1e9, worst_lead = 0.0, sum_lead = 0.0;  // true start - onset (s)
   std::vector<double> errs;
-  for (std::uint64_t seed = 1; seed <= 50; ++seed) {
+  const int drives = 50;
+  for (std::uint64_t seed = 1; seed <= static_cast<std::uint64_t>(drives); ++seed) {
     const sim::SimOutput s = sim::simulate(sc, 1000 + seed);
     ASSERT_EQ(s.truth.size(), s.imu.samples.size());
     const std::size_t ne = s.handling.size();
-    std::vector<double> err_at(ne, kNaN), first_flag(ne, kNaN);
-    const NavSummary sum = run(s, cfg, [&](const NavEpoch& e, std::size_t k) {
+    std::vector<double> err_at(ne, kNaN);
+    std::size_t k = 0;
+    std::vector<std::pair<double, double>> handling_rows;  // (time, onset) of the rows reported `handling`
+    const RunResult res = run_filter(s.imu, s.gnss, cfg, {}, [&](const NavEpoch& e) {
+      while (k < s.truth.size() && s.truth[k].time < e.time) ++k;
+      ASSERT_LT(k, s.truth.size());
+      ASSERT_EQ(s.truth[k].time, e.time);
       const TruthSample& t = s.truth[k];
+      if (e.status == NavStatus::Handling) handling_rows.emplace_back(e.time, e.handling_onset);
+      bool in_event = false;
       for (std::size_t i = 0; i < ne; ++i) {
         const sim::HandlingEvent& h = s.handling[i];
         if (t.time >= h.t_start && t.time < h.t_end) {
-          if (e.status == NavStatus::Handling && !std::isfinite(first_flag[i])) first_flag[i] = t.time;
-          if (reports_attitude(e.status)) {
+          in_event = true;
+          ++rows_in_events;
+          // the requirement: no vehicle-attitude row during an event is reported as valid
+          if (reports_attitude(e.status) || e.status == NavStatus::Bank) {
             ++valid_rows_in_events;
-            // a row still reported valid after the phone has moved a degree from its place is a failure
-            const double moved = rad2deg(rotation_angle_between(truth_mount(t), h.C_b_s_before));
-            max_moved_valid = std::max(max_moved_valid, moved);
-            if (moved > 1.0) ++valid_rows_moved;
+            std::printf("  seed %llu event %zu (%.2f-%.2f s): row at %.2f s reported %s\n",
+                        static_cast<unsigned long long>(1000 + seed), i, h.t_start, h.t_end, e.time,
+                        status_name(e.status));
           }
         }
         if (!std::isfinite(err_at[i]) && t.time >= h.t_end + 60.0)
           err_at[i] = rad2deg(rotation_angle_between(e.x.C_b_s, truth_mount(t)));
       }
+      // Marked before the event began: what the back-dating over-marks (the rows after an event until the mount
+      // is re-estimated are `handling` by design, docs/handling.md).
+      if (!in_event && e.status == NavStatus::Handling) {
+        for (const sim::HandlingEvent& h : s.handling)
+          if (t.time < h.t_start && t.time >= h.t_start - cfg.hd_lookback_s - 1.0) ++over_marked;
+      }
     });
+    const NavSummary& sum = res.summary;
+    for (const HandlingRecord& r : sum.handling)  // rows before the detection: re-marked by the delay line
+      for (const auto& [t, onset] : handling_rows) remarked_rows += onset == r.t_onset && t < r.t_start;
     for (std::size_t i = 0; i < ne; ++i) {
+      const sim::HandlingEvent& h = s.handling[i];
       ++events;
       ASSERT_TRUE(std::isfinite(err_at[i])) << "seed " << seed;
       errs.push_back(err_at[i]);
       good += err_at[i] < 3.0;
       sum_err += err_at[i];
       worst_err = std::max(worst_err, err_at[i]);
-      if (std::isfinite(first_flag[i])) {
+      const auto r = std::find_if(sum.handling.begin(), sum.handling.end(), [&](const HandlingRecord& x) {
+        return x.t_start >= h.t_start && x.t_start <= h.t_end + 5.0;
+      });
+      if (r != sum.handling.end()) {
         ++detected;
-        worst_latency = std::max(worst_latency, first_flag[i] - s.handling[i].t_start);
+        worst_latency = std::max(worst_latency, r->t_start - h.t_start);
+        EXPECT_LE(r->t_onset, r->t_start);
+        EXPECT_GE(r->t_onset, r->t_start - cfg.hd_lookback_s - 1e-9);
+        worst_back = std::max(worst_back, r->t_start - r->t_onset);
+        sum_back += r->t_start - r->t_onset;
+        least_lead = std::min(least_lead, h.t_start - r->t_onset);
+        worst_lead = std::max(worst_lead, h.t_start - r->t_onset);
+        sum_lead += h.t_start - r->t_onset;
       }
       if (err_at[i] >= 3.0)
         std::printf("  seed %llu event %zu (%.0f-%.0f s, new %d, %.0f deg): mount error %.2f deg at +60 s\n",
-                    static_cast<unsigned long long>(1000 + seed), i, s.handling[i].t_start, s.handling[i].t_end,
-                    s.handling[i].new_orientation ? 1 : 0, rad2deg(s.handling[i].angle), err_at[i]);
+                    static_cast<unsigned long long>(1000 + seed), i, h.t_start, h.t_end, h.new_orientation ? 1 : 0,
+                    rad2deg(h.angle), err_at[i]);
     }
     for (const HandlingRecord& r : sum.handling) {
       bool matched = false;
@@ -225,19 +262,70 @@ TEST(Handling, MountReestimatedAfterEveryEventOver50Seeds) {
     }
   }
   std::sort(errs.begin(), errs.end());
-  std::printf("  %d events in 50 drives: detected %d (worst latency %.2f s), mount error 60 s after the event "
-              "< 3 deg in %d (%.1f %%), median %.2f, mean %.2f, worst %.2f deg; %d rows in events still valid (before "
-              "detection), %d of them after the phone had moved 1 deg, at most %.1f deg; %d false alarms\n",
-              events, detected, worst_latency, good, 100.0 * good / events, errs[errs.size() / 2], sum_err / events,
-              worst_err, valid_rows_in_events, valid_rows_moved, max_moved_valid, false_alarms);
-  EXPECT_GE(events, 50);
-  EXPECT_GE(detected, static_cast<int>(std::ceil(0.95 * events)));
+  std::printf("  %d events in %d drives: detected %d (worst latency %.2f s), mount error 60 s after the event "
+              "< 3 deg in %d (%.1f %%), median %.2f, mean %.2f, worst %.2f deg; %d false alarms\n",
+              events, drives, detected, worst_latency, good, 100.0 * good / events, errs[errs.size() / 2], sum_err / events,
+              worst_err, false_alarms);
+  std::printf("  back-dating: %ld rows inside events, %d reported valid; onset %.2f s (mean) / %.2f s (most) before "
+              "the detection, %.2f s (mean) / %.2f-%.2f s before the true start; %ld rows re-marked, %d of them "
+              "before the true start (%.2f s per event at 20 Hz)\n",
+              rows_in_events, valid_rows_in_events, sum_back / std::max(1, detected), worst_back,
+              sum_lead / std::max(1, detected), least_lead, worst_lead, remarked_rows, over_marked,
+              over_marked / 20.0 / std::max(1, detected));
+  EXPECT_GE(events, drives);  // 1-3 per drive
+  EXPECT_EQ(detected, events);
   EXPECT_GE(good, static_cast<int>(std::ceil(0.9 * events)));
-  // Detection waits for a rotation rate no car (suspension included) produces: the rows before it still carry
-  // the old mount; bound how far the phone can have moved by then.
-  EXPECT_LT(max_moved_valid, 12.0);
+  EXPECT_EQ(valid_rows_in_events, 0);
   EXPECT_LT(worst_latency, 1.5);
   EXPECT_LE(false_alarms, 2);
+}
+
+TEST(Handling, PushStyleReMarkingEqualsRunFilter) {
+  // A push-style user re-marking its own rows from NavEpoch::handling_onset gets run_filter's rows; run_filter's
+  // rows are the Navigator's (same times, order, states) but for the re-marked statuses; the decimated output is
+  // the full output's rows at the kept times.
+  const sim::Scenario sc = handling_scenario();
+  const FilterConfig cfg = default_config();
+  long remarked = 0;
+  for (std::uint64_t seed = 1001; seed < 1001 + 3u; ++seed) {
+    const sim::SimOutput s = sim::simulate(sc, seed);
+    std::vector<NavEpoch> mine;
+    run(s, cfg, [&](const NavEpoch& e, std::size_t) {
+      if (e.status == NavStatus::Handling && (mine.empty() || mine.back().status != NavStatus::Handling))
+        for (auto it = mine.rbegin(); it != mine.rend() && it->time >= e.handling_onset; ++it)
+          if (it->status != NavStatus::Uninitialized) {
+            if (it->status != NavStatus::Handling) ++remarked;
+            it->status = NavStatus::Handling;
+            it->handling_onset = e.handling_onset;
+          }
+      mine.push_back(e);
+    });
+    const RunResult all = run_filter(s.imu, s.gnss, cfg);
+    ASSERT_EQ(all.epochs.size(), mine.size());
+    for (std::size_t i = 0; i < mine.size(); ++i) {
+      ASSERT_EQ(all.epochs[i].time, mine[i].time);
+      ASSERT_EQ(all.epochs[i].status, mine[i].status) << "seed " << seed << " t " << mine[i].time;
+      ASSERT_EQ(all.epochs[i].x.nav.lat, mine[i].x.nav.lat);
+      ASSERT_EQ(all.epochs[i].vehicle.yaw, mine[i].vehicle.yaw);
+    }
+    // sink and memory agree; the 10 Hz output is the full output at the kept times
+    std::vector<NavEpoch> sunk;
+    run_filter(s.imu, s.gnss, cfg, {}, [&](const NavEpoch& e) { sunk.push_back(e); });
+    ASSERT_EQ(sunk.size(), all.epochs.size());
+    for (std::size_t i = 0; i < sunk.size(); ++i) ASSERT_EQ(sunk[i].status, all.epochs[i].status);
+    RunOptions ro;
+    ro.output_rate_hz = 10.0;
+    const RunResult dec = run_filter(s.imu, s.gnss, cfg, ro);
+    std::size_t j = 0;
+    for (const NavEpoch& e : dec.epochs) {
+      while (j < all.epochs.size() && all.epochs[j].time < e.time) ++j;
+      ASSERT_LT(j, all.epochs.size());
+      ASSERT_EQ(all.epochs[j].time, e.time);
+      ASSERT_EQ(all.epochs[j].status, e.status) << "t " << e.time;
+    }
+    ASSERT_GT(dec.epochs.size(), all.epochs.size() / 3);
+  }
+  EXPECT_GT(remarked, 0);
 }
 
 TEST(Handling, NoFalseAlarmsOnUndisturbedDrives) {

@@ -2,7 +2,7 @@
 // sequence, the hypothesis-bank result in the summary, the late-GNSS rule (a fix stamped before the last IMU
 // sample is applied at the current epoch, moved along the velocity, when at most gnss.max_lag_s old; dropped and
 // counted otherwise), and a trip that fails (no GNSS, bank never settles) says so in the summary and in the
-// CLI's exit code (1).
+// CLI's exit code (1). The run loop's delay line for back-dated handling events (RowDelay, run_stream.hpp).
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -21,6 +21,7 @@
 #include "phonenav/nav_output.hpp"
 #include "phonenav/navigator.hpp"
 #include "phonenav/run.hpp"
+#include "phonenav/run_stream.hpp"
 #include "phonenav/sim/simulator.hpp"
 #include "test_util.hpp"
 
@@ -204,5 +205,86 @@ TEST(Navigator, SummaryAndCliSayWhenATripFails) {
     EXPECT_TRUE(r.summary.bank.ran);
     EXPECT_FALSE(r.summary.bank.settled);
     EXPECT_NEAR(r.summary.bank.end_time - r.summary.bank.start_time, 3.0, 0.1);
+  }
+}
+
+// The delay line of run_filter_stream: rows come out oldest first, once the filter is `lag` past them; a re-mark
+// reaches the held rows from the onset on (never uninitialized ones); the ring stops growing at a lag's worth of
+// rows and flush empties it.
+TEST(RowDelay, HoldsALagOfRowsRemarksFromTheOnsetAndFlushes) {
+  for (const double rate : {20.0, 100.0}) {
+    RowDelay d(1.5);
+    std::vector<NavEpoch> out;
+    const auto emit = [&](const NavEpoch& e) { out.push_back(e); };
+    std::size_t cap = 0;
+    const int n = static_cast<int>(120 * rate);
+    for (int k = 0; k < n; ++k) {
+      NavEpoch e;
+      e.time = k / rate;
+      e.status = k < 10 ? NavStatus::Uninitialized : NavStatus::Nav;
+      if (k == 5 * static_cast<int>(rate)) d.remark(e.time - 1.0);  // a detection at 5 s, onset 1 s before
+      d.push(e, emit);
+      d.release(e.time, emit);
+      // every row older than the lag is out, none younger
+      ASSERT_TRUE(out.empty() || out.back().time < e.time - 1.5);
+      ASSERT_LE(d.size(), static_cast<std::size_t>(1.5 * rate) + 1);
+      if (k == n / 2) cap = d.capacity();
+    }
+    EXPECT_EQ(d.capacity(), cap);  // no growth after the first look-back
+    EXPECT_LE(d.capacity(), rate == 20.0 ? 32u : 256u);
+    d.flush(emit);
+    EXPECT_EQ(d.size(), 0u);
+    ASSERT_EQ(out.size(), static_cast<std::size_t>(n));
+    for (int k = 0; k < n; ++k) {
+      ASSERT_EQ(out[k].time, k / rate);
+      const bool remarked = out[k].time >= 4.0 - 1e-12 && out[k].time < 5.0;
+      EXPECT_EQ(out[k].status, k < 10 ? NavStatus::Uninitialized : remarked ? NavStatus::Handling : NavStatus::Nav)
+          << "t " << out[k].time;
+      if (remarked) {
+        EXPECT_EQ(out[k].handling_onset, 4.0);
+      }
+    }
+  }
+  // Re-marking never touches uninitialized rows; a full ring at kMaxRows hands its oldest row out early.
+  RowDelay d(1e9);
+  std::vector<NavEpoch> out;
+  const auto emit = [&](const NavEpoch& e) { out.push_back(e); };
+  for (std::size_t k = 0; k < RowDelay::kMaxRows + 3; ++k) {
+    NavEpoch e;
+    e.time = static_cast<double>(k);
+    d.push(e, emit);
+  }
+  d.remark(0.0);
+  EXPECT_EQ(d.size(), RowDelay::kMaxRows);
+  ASSERT_EQ(out.size(), 3u);
+  EXPECT_EQ(out[2].time, 2.0);
+  d.flush(emit);
+  for (const NavEpoch& e : out) EXPECT_EQ(e.status, NavStatus::Uninitialized);
+}
+
+// run_filter's delay: the same rows in the same order, and identical to the Navigator's epochs on a drive without
+// handling events (nothing is re-marked), for the aligned filter (delayed) and the standard one (not delayed).
+TEST(RowDelay, RunFilterRowsEqualTheNavigatorsWithoutEvents) {
+  const sim::SimOutput s = sim::simulate(sim::default_scenario(), 4);
+  for (const FilterKind kind : {FilterKind::Aligned, FilterKind::Standard}) {
+    FilterConfig cfg = default_config();
+    cfg.filter = kind;
+    std::vector<NavEpoch> pushed;
+    Navigator nav(cfg);
+    nav.on_epoch([&](const NavEpoch& e) { pushed.push_back(e); });
+    std::size_t g = 0;
+    for (const ImuSample& x : s.imu.samples) {
+      while (g < s.gnss.fixes.size() && s.gnss.fixes[g].time <= x.time) nav.push_gnss(s.gnss.fixes[g++]);
+      nav.push_imu(x);
+    }
+    const RunResult r = run_filter(s.imu, s.gnss, cfg);
+    ASSERT_EQ(r.epochs.size(), pushed.size());
+    for (std::size_t i = 0; i < pushed.size(); ++i) {
+      ASSERT_EQ(r.epochs[i].time, pushed[i].time);
+      ASSERT_EQ(r.epochs[i].status, pushed[i].status);
+      ASSERT_EQ(r.epochs[i].x.nav.lat, pushed[i].x.nav.lat);
+      ASSERT_EQ(r.epochs[i].x.nav.v_ts_t, pushed[i].x.nav.v_ts_t);
+      ASSERT_EQ(r.epochs[i].x.C_b_s, pushed[i].x.C_b_s);
+    }
   }
 }

@@ -106,6 +106,11 @@ struct FilterConfig {
   double hd_settle_s = 2.0;             // s: for this long
   double hd_still_dist = 5.0;           // m: a car that moved less during the event kept its attitude
   double hd_same_deg = 6.0 * kDeg;      // rad: a new mount this close to the old one keeps the old estimate
+  double hd_lookback_s = 1.5;           // s: a detected event's onset is searched at most this far back (and run
+                                        // output is held back this long to re-mark those rows; docs/handling.md)
+  double hd_onset_fraction = 0.15;      // the onset: where the horizontal rate, vertical force deviation and yaw
+                                        // acceleration were last below this fraction of their thresholds
+  double hd_onset_margin_s = 0.3;       // s: the onset is put this long before that
 
   // --- status / scheduling ---
   double mount_converged_sd = 2.0 * kDeg;  // rad: "nav" status when all mount SDs are below

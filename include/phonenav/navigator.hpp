@@ -64,6 +64,12 @@ struct NavEpoch {
   ImuSample imu;                           // the raw IMU sample of this epoch
   int hypothesis = -1;                     // index of the hypothesis these rows come from
   double hypothesis_weight = kNaN;
+  /// While status is Handling: the estimated time the current handling event began (s, at most
+  /// handling.lookback_s before its detection; docs/handling.md), NaN otherwise. The detector fires 0.1-0.8 s
+  /// after the phone starts to move, so the rows already handed out from this time on belong to the event too:
+  /// push-style users re-mark them (status Handling) when the status turns Handling. run_filter does it itself
+  /// (its output lags the filter by handling.lookback_s, run.hpp); the Navigator has no delay.
+  double handling_onset = kNaN;
 };
 
 struct BankResult {
@@ -80,6 +86,7 @@ struct BankResult {
 /// One detected handling event (docs/handling.md). Times in s; NaN while not reached.
 struct HandlingRecord {
   double t_start = kNaN;   // detection
+  double t_onset = kNaN;   // estimated start of the event (<= t_start, >= t_start - handling.lookback_s)
   double t_quiet = kNaN;   // the phone at rest relative to the car again (start of the settle time)
   double t_reinit = kNaN;  // the mount re-estimated: status leaves `handling`
   std::string trigger;     // rotation | yaw_rate | yaw_accel | vertical_force | horizontal_force | nhc_nis

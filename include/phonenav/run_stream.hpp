@@ -2,14 +2,94 @@
 // io::ImuCsvStream: the same merge of IMU samples and GNSS fixes, the same RunOptions (decimation to an output
 // rate, withheld outage, keep_uninitialized) and the same epochs, with memory flat in the trip length when a
 // sink is given. `ImuSource` is anything with `bool next(ImuSample&)` (false at the end).
+//
+// Handling events are back-dated (docs/handling.md): the Navigator detects that the phone is being moved 0.1-0.8 s
+// after it started to, and reports the event's estimated onset (NavEpoch::handling_onset, at most
+// handling.lookback_s before the detection). So the kept rows go through a delay line (RowDelay) of that length
+// of trip time: a row leaves it once the filter is lookback_s past it, and a detection re-marks the rows still in
+// it from the onset on as `handling`. Otherwise the rows, their order and their content are those of the
+// Navigator; the last lookback_s of rows are flushed at the end of the trip. No delay when the handling detector
+// is off or the filter is the standard one (no mount, no detector).
 #pragma once
 
+#include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <functional>
+#include <vector>
 
 #include "phonenav/run.hpp"
 
 namespace phonenav {
+
+/// A bounded FIFO of output rows held `lag` seconds of trip time, for back-dating handling events. A ring buffer:
+/// it grows (doubling) only until it holds a lag's worth of rows, then no epoch allocates. At most kMaxRows rows
+/// (a 1.5 s lag at over 2.7 kHz): beyond that the oldest row leaves early (its re-marking is then lost).
+class RowDelay {
+ public:
+  static constexpr std::size_t kMaxRows = 4096;
+  explicit RowDelay(double lag_s) : lag_(lag_s) {}
+  double lag() const { return lag_; }
+  /// Rows with time >= onset, still held, that are not uninitialized: status Handling, handling_onset = onset.
+  void remark(double onset) {
+    for (std::size_t k = size_; k-- > 0;) {
+      NavEpoch& e = at(k);
+      if (e.time < onset) break;
+      if (e.status == NavStatus::Uninitialized) continue;
+      e.status = NavStatus::Handling;
+      e.handling_onset = onset;
+    }
+  }
+  /// Holds e (copied).
+  template <class Out>
+  void push(const NavEpoch& e, Out&& out) {
+    if (size_ == ring_.size()) {
+      if (ring_.size() >= kMaxRows) {
+        out(at(0));
+        pop();
+      } else {
+        grow();
+      }
+    }
+    ring_[(head_ + size_) % ring_.size()] = e;
+    ++size_;
+  }
+  /// Hands out the rows older than now - lag, oldest first.
+  template <class Out>
+  void release(double now, Out&& out) {
+    const double t_keep = now - lag_;
+    while (size_ > 0 && at(0).time < t_keep) {
+      out(at(0));
+      pop();
+    }
+  }
+  /// Hands out every held row (the end of the trip).
+  template <class Out>
+  void flush(Out&& out) {
+    while (size_ > 0) {
+      out(at(0));
+      pop();
+    }
+  }
+  std::size_t size() const { return size_; }
+  std::size_t capacity() const { return ring_.size(); }
+
+ private:
+  NavEpoch& at(std::size_t k) { return ring_[(head_ + k) % ring_.size()]; }
+  void pop() {
+    head_ = (head_ + 1) % ring_.size();
+    --size_;
+  }
+  void grow() {
+    std::vector<NavEpoch> r(std::max<std::size_t>(16, 2 * ring_.size()));
+    for (std::size_t k = 0; k < size_; ++k) r[k] = at(k);
+    ring_.swap(r);
+    head_ = 0;
+  }
+  double lag_;
+  std::vector<NavEpoch> ring_;
+  std::size_t head_ = 0, size_ = 0;
+};
 
 template <class ImuSource>
 RunResult run_filter_stream(ImuSource& imu, const GnssSeries& gnss, const FilterConfig& cfg, const RunOptions& opt = {},
@@ -19,14 +99,31 @@ RunResult run_filter_stream(ImuSource& imu, const GnssSeries& gnss, const Filter
   InputCheck check(opt.check);
   double next_out = -1e300;
   const double period = opt.output_rate_hz > 0.0 ? 1.0 / opt.output_rate_hz : 0.0;
-  nav.on_epoch([&](const NavEpoch& e) {
-    if (!opt.keep_uninitialized && e.status == NavStatus::Uninitialized) return;
-    if (period > 0.0) {
-      if (e.time + 1e-9 < next_out) return;
-      next_out = (std::floor(e.time / period + 1e-9) + 1.0) * period;
-    }
+  const auto emit = [&](const NavEpoch& e) {
     if (sink) sink(e);
     else out.epochs.push_back(e);
+  };
+  const bool delay = cfg.handling_enabled && cfg.filter == FilterKind::Aligned && cfg.hd_lookback_s > 0.0;
+  RowDelay rows(delay ? cfg.hd_lookback_s : 0.0);
+  double remarked_onset = kNaN;
+  nav.on_epoch([&](const NavEpoch& e) {
+    // Every epoch (kept or not) may carry a detection and moves the delay line on.
+    if (delay && e.status == NavStatus::Handling && std::isfinite(e.handling_onset) &&
+        e.handling_onset != remarked_onset) {
+      rows.remark(e.handling_onset);
+      remarked_onset = e.handling_onset;
+    }
+    bool keep = opt.keep_uninitialized || e.status != NavStatus::Uninitialized;
+    if (keep && period > 0.0) {
+      if (e.time + 1e-9 < next_out) keep = false;
+      else next_out = (std::floor(e.time / period + 1e-9) + 1.0) * period;
+    }
+    if (!delay) {
+      if (keep) emit(e);
+      return;
+    }
+    if (keep) rows.push(e, emit);
+    rows.release(e.time, emit);
   });
   if constexpr (requires { imu.size_hint(); }) {
     if (!sink) out.epochs.reserve(period > 0.0 ? 1024 : imu.size_hint());
@@ -45,6 +142,7 @@ RunResult run_filter_stream(ImuSource& imu, const GnssSeries& gnss, const Filter
     check.add_imu(s);
     nav.push_imu(s);
   }
+  rows.flush(emit);
   out.summary = nav.summary();
   out.input = check.stats();
   out.warnings = check.warnings(opt.imu_name, opt.gnss_name);

@@ -437,6 +437,8 @@ class PyNavigator {
     for (std::size_t k = 0; k < v.size(); ++k) d[py::str(nav_columns()[k])] = v[k];
     d["status"] = status_categories()[static_cast<std::size_t>(status_code(e))];
     d["gnss_update"] = e.gnss_update;
+    // While handling: the event's estimated start (rows from it on belong to the event; docs/handling.md).
+    d["handling_onset"] = e.handling_onset;
     return d;
   }
   py::object summary() const { return json_to_py(summary_json(nav_.summary(), nav_.current(), cfg_)); }

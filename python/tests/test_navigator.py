@@ -62,3 +62,38 @@ def test_push_defaults_and_errors():
         nav.push_imu(0.1, [0, 0], [0, 0, 0])
     with pytest.raises(phonenav.ConfigError):
         phonenav.Navigator(config={"bank": {"hypotheses": 0}})
+
+
+def test_handling_onset_lets_push_users_remark_their_rows():
+    # A handling event is detected 0.1-0.8 s after the phone starts to move; current()["handling_onset"] says when
+    # it began, and re-marking the rows from then on gives run()'s statuses (run() does it with a delay line).
+    imu, gnss, truth, sc = phonenav.simulate({"handling_count_min": 1, "handling_count_max": 1, "duration_s": 300,
+                                              "handling_earliest_s": 150}, seed=1001, as_frame=False)
+    ref, ref_summary = phonenav.run(imu, gnss, as_frame=False)
+    assert ref_summary["handling"]["events"] == 1
+    ev = ref_summary["handling"]["list"][0]
+    assert ev["t_onset"] < ev["t_start"] <= ev["t_onset"] + 1.5
+    nav = phonenav.Navigator()
+    g = 0
+    status, onsets = [], []
+    for k in range(len(imu)):
+        while g < len(gnss) and gnss[g, 0] <= imu[k, 0]:
+            nav.push_gnss(*gnss[g])
+            g += 1
+        nav.push_imu(imu[k, 0], imu[k, 1:4], imu[k, 4:7])
+        cur = nav.current()
+        if cur["status"] == "handling" and status and status[-1] != "handling":
+            j = len(status) - 1
+            while j >= 0 and imu[j, 0] >= cur["handling_onset"]:
+                if status[j] != "uninit":
+                    status[j] = "handling"
+                j -= 1
+        status.append(cur["status"])
+        onsets.append(cur["handling_onset"])
+    assert list(ref["status"]) == status
+    on = [o for o in onsets if not math.isnan(o)]
+    assert on and all(o == ev["t_onset"] for o in on)
+    # no row of the true event is reported valid
+    h = sc["handling"][0]
+    inside = (ref["time"] >= h["t_start"]) & (ref["time"] < h["t_end"])
+    assert set(np.asarray(ref["status"])[inside]) == {"handling"}
