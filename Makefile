@@ -6,8 +6,12 @@
 #   make demo       deps + build, then `build/release/phonenav demo --out out/demo`
 #   make test       deps + build, then ctest on build/release (then the Python tests, see below)
 #   make bench      deps + build, run build/release/bench/phonenav_bench; JSON in out/bench/bench.json
-#   make sanitize   deps, then configure/build/ctest the `sanitize` preset (ASan + UBSan, build/sanitize);
-#                   SANITIZE_TESTS=sanitize-full runs the whole suite (unit and slow labels) instead of "unit"
+#   make sanitize   deps, then configure/build/ctest the `sanitize` preset (ASan + UBSan, build/sanitize), the
+#                   "unit" label; SANITIZE_TESTS=sanitize-full runs the whole suite (unit and slow labels), as CI
+#                   does, with the slow tests at PHONENAV_TEST_SCALE=0.2 (set by that preset; read by
+#                   tests/test_util.hpp: fewer seeds and shorter drives, every code path): ~4 min on 2 cores, against
+#                   ~20 min at full scale (`ctest --test-dir build/sanitize -L 'unit|slow' -j2` with the preset's
+#                   ASAN_OPTIONS/UBSAN_OPTIONS and no PHONENAV_TEST_SCALE). The release suite always runs at full scale.
 #   make fuzz       deps, then fuzz/run.sh: build the libFuzzer targets (clang, preset `fuzz`, build/fuzz) and run
 #                   each FUZZ_SECONDS (default 5) from fuzz/corpus/
 #   make clean      remove build/ and out/ (everything the targets above create)
@@ -15,7 +19,8 @@
 # Variables:
 #   WERROR=1   treat warnings as errors. The release build then uses the `ci` configure preset (same
 #              directory build/release, PHONENAV_WERROR=ON); `make sanitize WERROR=1` passes
-#              -DPHONENAV_WERROR=ON. Default 0. CI (.ci/run) runs `make test WERROR=1`, then `make sanitize`.
+#              -DPHONENAV_WERROR=ON. Default 0. CI (.ci/run) runs `make test WERROR=1`, then
+#              `make sanitize SANITIZE_TESTS=sanitize-full` and `make fuzz`.
 #   JOBS=N     parallel build jobs (default: nproc).
 #   PYTHON     interpreter for the Python tests (default /usr/bin/python3).
 

@@ -5,9 +5,9 @@ include(GoogleTest)
 # Override with the environment variable PHONENAV_DATA at run time.
 get_filename_component(PHONENAV_DEFAULT_DATA "${CMAKE_SOURCE_DIR}/../shared/data" ABSOLUTE)
 
-# Statistical studies over many seeded drives: label "slow". The sanitizer preset runs the "unit" label
-# (everything else): under ASan + UBSan these Monte Carlo tests would take most of CI's budget while
-# exercising the same code paths the unit tests already cover.
+# Statistical studies over many seeded drives: label "slow"; everything else: "unit". Test preset `sanitize` runs
+# the unit label under ASan + UBSan, `sanitize-full` (CI, .ci/run) both labels, the slow ones with
+# PHONENAV_TEST_SCALE=0.2 (tests/test_util.hpp: fewer seeds / shorter drives, every code path).
 set(PHONENAV_SLOW_TESTS test_filter_accuracy test_long_drive test_studies test_fast_vs_dense test_handling
     test_vehicle_dynamics test_events test_smoother test_field_equivariance)
 

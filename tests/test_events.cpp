@@ -477,19 +477,21 @@ void print(const MatchStats& m, const char* title) {
 }  // namespace
 
 // 30 seeded 5-minute drives (phone-grade sensors, mount uniform over SO(3)): every harsh event after convergence is
-// found with the right type, and there are no false events.
+// found with the right type, and there are no false events. (PHONENAV_TEST_SCALE: fewer drives, at least 4, and
+// proportionally fewer events required of each type.)
 TEST(EventsSim, FilterFindsEveryHarshEventAfterConvergence) {
   const sim::Scenario sc = harsh_scenario();
   const EventConfig cfg;
   MatchStats m;
-  for (std::uint64_t seed = 1; seed <= 30; ++seed) {
+  const int drives = phonenav::test_support::scaled(30, 4);
+  for (std::uint64_t seed = 1; seed <= static_cast<std::uint64_t>(drives); ++seed) {
     const phonenav::test_support::SimRun r = phonenav::test_support::simulate_and_run(sc, seed);
     match_events(r, cfg, "seed " + std::to_string(seed), m);
   }
-  print(m, "30 drives x 300 s, random mount");
-  EXPECT_GE(m.truth_total[0], 10);
-  EXPECT_GE(m.truth_total[1], 10);
-  EXPECT_GE(m.truth_total[2], 20);
+  print(m, (std::to_string(drives) + " drives x 300 s, random mount").c_str());
+  EXPECT_GE(m.truth_total[0], (10 * drives + 29) / 30);
+  EXPECT_GE(m.truth_total[1], (10 * drives + 29) / 30);
+  EXPECT_GE(m.truth_total[2], (20 * drives + 29) / 30);
 }
 
 // A phone at 90 degrees (on its side, upright, rotated in the dash): braking never becomes cornering.

@@ -7,7 +7,8 @@
 //  * comma2k19 example (60 s of highway, little excitation): printed only, it may not converge.
 // Also `phonenav fieldstudy` end to end (exit codes, results.json, the Table I markdown), with bounds from the
 // references' own accuracy, not from this code's output.
-// Skipped with a message when ../shared/data is absent.
+// Skipped with a message when ../shared/data is absent. PHONENAV_TEST_SCALE (test_util.hpp) runs an evenly spread
+// subset of the 32 rotations (at least 4: the identity, right-angle and random ones), with the same bounds.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -51,7 +52,11 @@ void print(const char* what, const studies::EquivarianceResult& r) {
 std::vector<Mat3> all_rotations() {
   std::vector<Mat3> rots = studies::right_angle_rotations();
   for (const Mat3& R : studies::random_rotations(8, 20260708)) rots.push_back(R);
-  return rots;
+  const int n = phonenav::test_support::scaled(static_cast<int>(rots.size()), 4);
+  if (n == static_cast<int>(rots.size())) return rots;
+  std::vector<Mat3> some;  // rotations 0, 32/n, 2*32/n, ...: the identity first, random ones last
+  for (int i = 0; i < n; ++i) some.push_back(rots[static_cast<std::size_t>(i) * rots.size() / n]);
+  return some;
 }
 
 }  // namespace

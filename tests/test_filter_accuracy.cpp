@@ -66,9 +66,11 @@ void parallel_for(int n, F f) {
 
 // Phone-grade sensors (the default scenario: acc bias 0.1 m/s^2, noise 0.1 m/s^2 per sample; gyro bias 0.3 deg/s,
 // noise 0.15 deg/s per sample; GNSS 1 Hz, 2.5 m Gauss-Markov + 0.7 m white, 0.12 m/s velocity noise), IMU 20 Hz,
-// 10-minute drives with stops, mount uniform over SO(3), 50 seeds.
+// 10-minute drives with stops, mount uniform over SO(3), 50 seeds (PHONENAV_TEST_SCALE: fewer, at least 6; the
+// bounds are the same: the RMSE bounds are 2.5x and more above the 50-seed figures, the NEES band is the one of
+// the seeds run).
 TEST(FilterAccuracy, SimulatedDrivesFiftySeeds) {
-  const int kSeeds = 50;
+  const int kSeeds = phonenav::test_support::scaled(50, 6);
   std::vector<Score> s(kSeeds);
   parallel_for(kSeeds, [&](int i) {
     const sim::SimOutput sim = sim::simulate(sim::default_scenario(), 5000 + i);
@@ -88,12 +90,13 @@ TEST(FilterAccuracy, SimulatedDrivesFiftySeeds) {
   }
   const double rmse[3] = {rad2deg(std::sqrt(se[0] / n)), rad2deg(std::sqrt(se[1] / n)), rad2deg(std::sqrt(se[2] / n))};
   const double sd[3] = {rad2deg(std::sqrt(var[0] / n)), rad2deg(std::sqrt(var[1] / n)), rad2deg(std::sqrt(var[2] / n))};
-  std::printf("50 seeds: RMSE roll %.3f pitch %.3f yaw %.3f deg; RMS SD %.3f %.3f %.3f; mean NEES %.2f; mount < 2 deg: %d/50\n",
-              rmse[0], rmse[1], rmse[2], sd[0], sd[1], sd[2], nees / n, good);
+  std::printf("%d seeds: RMSE roll %.3f pitch %.3f yaw %.3f deg; RMS SD %.3f %.3f %.3f; mean NEES %.2f; mount < 2 deg: "
+              "%d/%d\n",
+              kSeeds, rmse[0], rmse[1], rmse[2], sd[0], sd[1], sd[2], nees / n, good, kSeeds);
   EXPECT_LE(rmse[0], 1.0);
   EXPECT_LE(rmse[1], 1.0);
   EXPECT_LE(rmse[2], 1.5);
-  EXPECT_GE(good, 48);  // >= 96 %
+  EXPECT_GE(good, static_cast<int>(std::ceil(0.96 * kSeeds)));  // >= 96 % (48 of 50)
   // Honest SDs: mean NEES (3 dof) within the 95 % band of the average over the seeds, SD within 1.5x of RMSE.
   const double lo = chi2_quantile(3 * kSeeds, 0.025) / kSeeds, hi = chi2_quantile(3 * kSeeds, 0.975) / kSeeds;
   EXPECT_GE(nees / n, lo);

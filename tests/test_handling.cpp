@@ -183,7 +183,8 @@ TEST(Handling, MountReestimatedAfterEveryEventOver50Seeds) {
   double worst_back = 0.0, sum_back = 0.0;            // detection - onset (s)
   double least_lead = 1e9, worst_lead = 0.0, sum_lead = 0.0;  // true start - onset (s)
   std::vector<double> errs;
-  const int drives = 50;
+  // PHONENAV_TEST_SCALE (test_util.hpp): fewer drives (at least 5), the same requirements per event.
+  const int drives = phonenav::test_support::scaled(50, 5);
   for (std::uint64_t seed = 1; seed <= static_cast<std::uint64_t>(drives); ++seed) {
     const sim::SimOutput s = sim::simulate(sc, 1000 + seed);
     ASSERT_EQ(s.truth.size(), s.imu.samples.size());
@@ -287,7 +288,7 @@ TEST(Handling, PushStyleReMarkingEqualsRunFilter) {
   const sim::Scenario sc = handling_scenario();
   const FilterConfig cfg = default_config();
   long remarked = 0;
-  for (std::uint64_t seed = 1001; seed < 1001 + 3u; ++seed) {
+  for (std::uint64_t seed = 1001; seed < 1001 + static_cast<std::uint64_t>(phonenav::test_support::scaled(3, 1)); ++seed) {
     const sim::SimOutput s = sim::simulate(sc, seed);
     std::vector<NavEpoch> mine;
     run(s, cfg, [&](const NavEpoch& e, std::size_t) {

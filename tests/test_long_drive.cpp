@@ -3,6 +3,9 @@
 // exactly symmetric and positive definite (smallest eigenvalue > 0, and not collapsing relative to the largest);
 // no epoch may carry a NaN; the estimate stays close to the truth to the end. Then the same trip through
 // `phonenav run` (streaming imu.csv) must stay under 50 MB resident.
+// PHONENAV_TEST_SCALE (test_util.hpp) shortens the drive (at least 1 h, with proportionally fewer handling events
+// and covariance checks); under AddressSanitizer the resident size is reported, not bounded (its shadow memory and
+// quarantine are not the program's).
 #include <gtest/gtest.h>
 #include <spawn.h>
 #include <sys/resource.h>
@@ -24,15 +27,19 @@ using namespace phonenav;
 
 namespace {
 
+/// The drive's length: 10 h, or less under PHONENAV_TEST_SCALE (at least 1 h).
+double drive_s() { return phonenav::test_support::scaled_s(36000.0, 3600.0); }
+
 const sim::SimOutput& ten_hours() {
   static const sim::SimOutput s = [] {
     sim::Scenario sc = sim::default_scenario();
-    sc.duration_s = 36000.0;
+    sc.duration_s = drive_s();
     sc.imu_rate_hz = 20.0;
     sc.truth_rate_hz = 1.0;
-    // Real driving (issue 7): the phone handled 40-80 times, reversing after a fifth of the stops.
-    sc.handling_count_min = 40;
-    sc.handling_count_max = 80;
+    // Real driving (issue 7): the phone handled 40-80 times (in 10 h), reversing after a fifth of the stops.
+    const double f = drive_s() / 36000.0;
+    sc.handling_count_min = std::round(40.0 * f);
+    sc.handling_count_max = std::round(80.0 * f);
     sc.reverse_prob = 0.2;
     return sim::simulate(sc, 77);
   }();
@@ -43,7 +50,7 @@ const sim::SimOutput& ten_hours() {
 
 TEST(LongDrive, TenHoursCovarianceStaysPositiveDefinite) {
   const sim::SimOutput& s = ten_hours();
-  ASSERT_GE(s.imu.samples.size(), 719000u);
+  ASSERT_GE(s.imu.samples.size(), static_cast<std::size_t>(drive_s() * 20.0) - 1000);
   Navigator nav(default_config());
   bool finite = true;
   double first_bad = kNaN;
@@ -87,7 +94,7 @@ TEST(LongDrive, TenHoursCovarianceStaysPositiveDefinite) {
     ++checks;
   }
   EXPECT_TRUE(finite) << "first epoch with a NaN at t = " << first_bad;
-  EXPECT_GE(checks, 190);
+  EXPECT_GE(checks, static_cast<int>(drive_s() / 180.0) - 10);  // 190 of 200 in 10 h
   const NavSummary sum = nav.summary();
   EXPECT_TRUE(sum.initialized);
   EXPECT_EQ(sum.imu_nonincreasing, 0);
@@ -145,6 +152,9 @@ TEST(LongDrive, TenHourStreamingRunStaysUnder50MB) {
   EXPECT_TRUE(wrote);
   ASSERT_GT(hwm_kb, 0) << "no VmHWM read from " << proc;
   const double rss_mb = static_cast<double>(hwm_kb) / 1024.0;
-  std::printf("  phonenav run on a %.0f MB imu.csv (10 h, 20 Hz): peak resident %.1f MB\n", imu_mb, rss_mb);
-  EXPECT_LT(rss_mb, 50.0);
+  std::printf("  phonenav run on a %.0f MB imu.csv (%.1f h, 20 Hz): peak resident %.1f MB%s\n", imu_mb,
+              drive_s() / 3600.0, rss_mb, phonenav::test_support::kAsan ? " (AddressSanitizer build: not bounded)" : "");
+  if (!phonenav::test_support::kAsan) {
+    EXPECT_LT(rss_mb, 50.0);
+  }
 }

@@ -280,7 +280,7 @@ SeedScores run_seeds(const sim::Scenario& sc, int kSeeds, std::uint64_t seed0) {
 // whole trip (from the first row on) against the forward filter after its convergence (t >= 60 s, the window of
 // FilterAccuracy).
 TEST(Smoother, SimulatedDrivesWholeTripBeatsForwardAfterConvergence) {
-  const int kSeeds = 8;
+  const int kSeeds = phonenav::test_support::scaled(8, 2);  // PHONENAV_TEST_SCALE: fewer seeds, same bounds
   std::printf("default scenario, %d seeds:\n", kSeeds);
   const SeedScores o = run_seeds(sim::default_scenario(), kSeeds, 9100);
   for (int k = 0; k < 3; ++k) EXPECT_LE(rmse_deg(o.S, k), rmse_deg(o.F, k)) << "axis " << k;
@@ -293,7 +293,7 @@ TEST(Smoother, SimulatedDrivesWholeTripBeatsForwardAfterConvergence) {
 // least 0.8 x the forward filter's (the filter's attitude SDs are conservative, NEES ~1.5, which the smoother
 // inherits).
 TEST(Smoother, SmoothedNeesInBandWithMatchedGnssModel) {
-  const int kSeeds = 8;
+  const int kSeeds = phonenav::test_support::scaled(8, 3);  // PHONENAV_TEST_SCALE: fewer; the band is theirs
   sim::Scenario sc = sim::default_scenario();
   sc.gnss_pos_gm_h_sd_m = 0.0;
   sc.gnss_pos_gm_v_sd_m = 0.0;
@@ -313,7 +313,7 @@ TEST(Smoother, SmoothedNeesInBandWithMatchedGnssModel) {
 // A 60 s GNSS outage in the middle of a drive: the smoother bridges it from both sides. RMS horizontal error over
 // the middle 10 s of the outage, smoothed <= 1/3 of the forward filter's (pooled over seeds).
 TEST(Smoother, OutageBridgedFromBothSides) {
-  const int kSeeds = 6;
+  const int kSeeds = phonenav::test_support::scaled(6, 2);  // PHONENAV_TEST_SCALE: fewer seeds, same bound
   std::vector<double> f2(kSeeds), s2(kSeeds);
   std::vector<long> nf(kSeeds), ns(kSeeds);
   parallel_for(kSeeds, [&](int i) {

@@ -348,7 +348,7 @@ TEST(VehicleDynamicsAccuracy, SeededDefaultScenarioDrives) {
   const FilterConfig cfg = default_config();
   AccStats all;
   int converged = 0;
-  const int kDrives = 30;
+  const int kDrives = phonenav::test_support::scaled(30, 3);  // PHONENAV_TEST_SCALE: fewer, same bounds
   for (int seed = 1; seed <= kDrives; ++seed) {
     const phonenav::test_support::SimRun r = phonenav::test_support::simulate_and_run(sc, static_cast<std::uint64_t>(seed), cfg);
     AccStats one;
