@@ -175,8 +175,8 @@ int montecarlo_cmd(McArgs& a) {
     if (j.contains("reference")) print_block(j["reference"], "the authors' filter on the same inputs:");
     std::printf("  zero estimate, RMSE over the whole run: roll %.2f  pitch %.2f deg (the paper: 5.74, 4.29)\n",
                 getd(j, "zero_estimate_rmse_whole_deg", "roll"), getd(j, "zero_estimate_rmse_whole_deg", "pitch"));
-    std::printf("  running-mean roll bound after settle: %.2f deg\n",
-                getd(j, "roll_running_mean_bound_deg", "after_settle"));
+    std::printf("  roll bounds after settle: running mean %.2f, oracle %.2f deg\n",
+                getd(j, "roll_running_mean_bound_deg", "after_settle"), getd(j, "roll_oracle_bound_deg", "after_settle"));
     std::printf("  wrote %s/results.json, %s/curves.csv%s\n", a.out.c_str(), a.out.c_str(),
                 res.reference_curves.rows.empty() ? "" : (", " + a.out + "/curves_reference.csv").c_str());
   }

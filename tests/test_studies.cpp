@@ -219,6 +219,9 @@ TEST(MonteCarlo, PaperTrajectoryEightRunsAccuracy) {
   EXPECT_NEAR(r.summary["zero_estimate_rmse_whole_deg"]["roll"].get<double>(), 5.735, 0.01);
   EXPECT_NEAR(r.summary["zero_estimate_rmse_whole_deg"]["pitch"].get<double>(), 4.288, 0.01);
   EXPECT_NEAR(r.summary["roll_running_mean_bound_deg"]["after_settle"].get<double>(), 1.226, 0.01);
+  // The oracle bound (AR(1) best linear unbiased estimate, tau 1.2 s): 1.104 from a dense solve of the Toeplitz
+  // covariance in numpy on truth.csv, independent of this code's closed form.
+  EXPECT_NEAR(r.summary["roll_oracle_bound_deg"]["after_settle"].get<double>(), 1.104, 0.01);
   // Accuracy after 60 s: at least as good as the authors' filter on this noise model (1.31 / 0.85 / 2.28 deg,
   // SOURCE.md), with a margin for 8 runs.
   EXPECT_LT(res["vehicle_rmse_after_settle_deg"]["roll"].get<double>(), 2.0);

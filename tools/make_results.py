@@ -170,6 +170,10 @@ def main():
         b = g(mc, "roll_running_mean_bound_deg")
         w(f"| running-mean roll bound, t ≥ 60 s (see below) | – | – | {f2(g(b, 'after_settle'))} "
           f"(whole run {f2(g(b, 'whole'))}) | – | |")
+        ob = g(mc, "roll_oracle_bound_deg")
+        if ob:
+            w(f"| oracle roll bound, t ≥ 60 s (see below) | – | – | {f2(g(ob, 'after_settle'))} "
+              f"(whole run {f2(g(ob, 'whole'))}) | – | |")
         n = g(r, "nees_vehicle_attitude")
         if n:
             w(f"| NEES of the vehicle attitude (3 dof), mean t ≥ 60 s | – | – | {f2(g(n, 'mean_after_settle'))} "
@@ -220,15 +224,27 @@ def main():
         w("")
 
     # ---- the roll bound ----
-    w("### Why roll cannot go much below ~1.2 deg on this trajectory")
+    w("### Why roll cannot reach 1.0 deg on this trajectory")
     w("")
     w("The vehicle roll about the forward axis is unobservable from GNSS and the non-holonomic constraints: a "
       "rotation of the mount about the vehicle's forward axis changes nothing the GNSS or the NHC can see. Only the "
-      "zero-roll pseudo-observation fixes it, so the filter makes the *average* vehicle roll zero and its roll error "
-      "is close to the running mean of the true roll. This trajectory's true roll has a mean of −2.25 deg over "
-      "60–120 s; a uniformly weighted running mean since start-up gives the RMSE in the table "
-      "(`roll_running_mean_bound_deg`). A roll RMSE below it means the filter discounts the early part of the drive "
-      "(a fading memory), which a constant-mount model justifies only partly.")
+      "zero-roll pseudo-observation fixes it: the filter knows the phone's attitude, hence every *change* of the "
+      "vehicle roll, but the constant offset between phone and vehicle about the forward axis only as an average "
+      "of the true roll over the drive, and its roll error is that average. This trajectory's true roll (one "
+      "realization, identical in every run: SD 5.5 deg, correlation time about 1.2 s) has a mean of −2.25 deg "
+      "over 60–120 s. Two truth-only bounds, computed from the true roll alone:")
+    w("")
+    w("- `roll_running_mean_bound_deg`: the roll error of an estimate whose mean roll since start-up is zero.")
+    w("- `roll_oracle_bound_deg`: the roll error of the best linear unbiased estimate of the offset from the true "
+      "roll since start-up, with the phone's attitude known exactly and the roll the AR(1) process the "
+      "pseudo-observation assumes (pseudo.roll_corr_time_s). It is what the zero-roll assumption permits *on "
+      "average*. With the covariance estimated from this truth itself, instead of the AR(1), the same estimate "
+      "gives 1.12 deg (a one-off computation).")
+    w("")
+    w("Both exceed the 1.0 deg target on this realization. Ours comes out below them (it discounts the noisy first "
+      "seconds, where the phone attitude is still uncertain), which is as much this realization's luck as skill: a "
+      "roll RMSE of 1.0 deg here would need information about the true roll that neither the sensors nor the "
+      "zero-roll assumption carry.")
     w("")
 
     # ---- figures ----

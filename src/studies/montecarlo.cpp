@@ -100,7 +100,7 @@ struct RunRecord {
   std::string name;
   std::size_t K = 0;
   // truth on the grid
-  std::vector<double> true_roll, true_pitch, roll_bound;  // NaN where the truth does not cover the bin
+  std::vector<double> true_roll, true_pitch, roll_bound, roll_oracle;  // NaN where the truth does not cover the bin
   Scored ours, ref;
   bool has_ref = false;
   NavSummary summary;
@@ -166,13 +166,14 @@ struct Accum {
 };
 
 struct TruthAccum {
-  std::vector<double> zr, zp, rb;
+  std::vector<double> zr, zp, rb, ro;
   std::vector<long> n;
   void add(const RunRecord& r) {
     if (n.size() < r.K) {
       zr.resize(r.K, 0);
       zp.resize(r.K, 0);
       rb.resize(r.K, 0);
+      ro.resize(r.K, 0);
       n.resize(r.K, 0);
     }
     for (std::size_t k = 0; k < r.K; ++k) {
@@ -181,6 +182,7 @@ struct TruthAccum {
       zr[k] += r.true_roll[k] * r.true_roll[k];
       zp[k] += r.true_pitch[k] * r.true_pitch[k];
       rb[k] += r.roll_bound[k] * r.roll_bound[k];
+      ro[k] += r.roll_oracle[k] * r.roll_oracle[k];
     }
   }
 };
@@ -439,17 +441,29 @@ RunRecord score_trial(const Trial& tr, int index, const FilterConfig& cfg, const
   rec.true_roll.assign(rec.K, kNaN);
   rec.true_pitch.assign(rec.K, kNaN);
   rec.roll_bound.assign(rec.K, kNaN);
+  rec.roll_oracle.assign(rec.K, kNaN);
   if (tr.has_attitude) {
-    double sum = 0.0;
+    double sum = 0.0, first = 0.0;
     long n = 0;
+    // The oracle: the best linear unbiased estimate of a constant roll offset (the mount's rotation about the
+    // vehicle's forward axis) from the true roll samples y_0..y_m since t0, if the phone's attitude were known
+    // exactly and the roll were the AR(1) process the zero-roll pseudo-observation assumes (SD roll_sd,
+    // correlation time pseudo.roll_corr_time_s; phi = exp(-grid / tau) per sample). Its tridiagonal precision
+    // gives  mu = [y_0 + y_m + (1 - phi) sum_{0<k<m} y_k] / [2 + (m - 1)(1 - phi)]  (m >= 1), the roll error of
+    // that estimate. No filter given only the zero-roll assumption does better on average.
+    const double phi = cfg.roll_corr_time > 0.0 ? std::exp(-grid / cfg.roll_corr_time) : 0.0;
     TruthSample ts;
     for (std::size_t k = 0; k < rec.K; ++k) {
       if (!track.at(t0 + k * grid, ts)) continue;
       rec.true_roll[k] = ts.roll;
       rec.true_pitch[k] = ts.pitch;
+      if (n == 0) first = ts.roll;
       sum += ts.roll;
       ++n;
       rec.roll_bound[k] = sum / n;  // the roll error of an estimate that makes the mean roll since t0 zero
+      rec.roll_oracle[k] = n == 1 ? ts.roll
+                                  : (first + ts.roll + (1.0 - phi) * (sum - first - ts.roll)) /
+                                        (2.0 + static_cast<double>(n - 2) * (1.0 - phi));
     }
   }
 
@@ -563,6 +577,7 @@ MonteCarloResult run_montecarlo(const TrialSource& source, int runs, const Filte
         r.true_roll.clear();
         r.true_pitch.clear();
         r.roll_bound.clear();
+        r.roll_oracle.clear();
         recs.push_back(std::move(r));
       },
       opt.progress);
@@ -604,6 +619,12 @@ MonteCarloResult run_montecarlo(const TrialSource& source, int runs, const Filte
         {"whole", num(span(0.0, truth.rb))},
         {"note", "RMS of the running mean of the true roll since t0: the roll error of an estimate whose mean "
                  "roll since start-up is zero (the zero-roll pseudo-observation is the only roll information)"}};
+    j["roll_oracle_bound_deg"] = {
+        {"after_settle", num(span(opt.settle_s, truth.ro))},
+        {"whole", num(span(0.0, truth.ro))},
+        {"note", "RMS roll error of the best linear unbiased estimate of a constant roll offset from the true roll "
+                 "since t0, with the phone's attitude known exactly and the roll the AR(1) of the zero-roll "
+                 "pseudo-observation (pseudo.roll_corr_time_s): what the zero-roll assumption permits on average"}};
   }
   if (any_ref) {
     std::vector<RunRecord*> rr;
