@@ -4,6 +4,7 @@
 #include <cstdio>
 
 #include "phonenav/error.hpp"
+#include "phonenav/input_check.hpp"
 #include "phonenav/io/csv.hpp"
 #include "phonenav/io/formats.hpp"
 
@@ -21,17 +22,7 @@ void require_fixes(const io::ImportResult& r, const std::string& file) {
 
 void check_overlap(const TripInput& t, const std::string& imu, const std::string& gnss) {
   if (t.imu.samples.empty()) throw InputError(imu, 0, 0, "no IMU samples");
-  if (t.gnss.fixes.empty()) return;  // reported by the summary as "no GNSS fixes"
-  const double a0 = t.imu.samples.front().time, a1 = t.imu.samples.back().time;
-  const double b0 = t.gnss.fixes.front().time, b1 = t.gnss.fixes.back().time;
-  if (b1 < a0 || b0 > a1) {
-    char buf[512];
-    std::snprintf(buf, sizeof buf,
-                  "the IMU and GNSS time ranges do not overlap: IMU %.3f .. %.3f s, GNSS %.3f .. %.3f s "
-                  "(both files must share one time base)",
-                  a0, a1, b0, b1);
-    throw InputError(gnss.empty() ? imu : gnss, 0, 0, buf);
-  }
+  require_time_overlap(t.imu.samples.front().time, t.imu.samples.back().time, t.gnss, imu, gnss);
 }
 }  // namespace
 

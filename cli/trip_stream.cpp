@@ -4,26 +4,11 @@
 #include <cstdio>
 
 #include "phonenav/error.hpp"
+#include "phonenav/input_check.hpp"
 #include "phonenav/io/csv.hpp"
 #include "phonenav/run_stream.hpp"
 
 namespace phonenav::cli {
-
-namespace {
-/// run_common.cpp's overlap check on the time ranges (the same message).
-void check_overlap_times(double a0, double a1, const GnssSeries& g, const std::string& imu, const std::string& gnss) {
-  if (g.fixes.empty()) return;  // reported by the summary as "no GNSS fixes"
-  const double b0 = g.fixes.front().time, b1 = g.fixes.back().time;
-  if (b1 < a0 || b0 > a1) {
-    char buf[512];
-    std::snprintf(buf, sizeof buf,
-                  "the IMU and GNSS time ranges do not overlap: IMU %.3f .. %.3f s, GNSS %.3f .. %.3f s "
-                  "(both files must share one time base)",
-                  a0, a1, b0, b1);
-    throw InputError(gnss.empty() ? imu : gnss, 0, 0, buf);
-  }
-}
-}  // namespace
 
 TripSource::TripSource(const std::string& format, const std::string& imu, const std::string& gnss) {
   if (!(format.empty() || format == "csv")) {
@@ -55,7 +40,7 @@ TripSource::TripSource(const std::string& format, const std::string& imu, const 
       validated = true;
     }
     try {
-      check_overlap_times(a0, a1, in_.gnss, imu, gnss);
+      require_time_overlap(a0, a1, in_.gnss, imu, gnss);
     } catch (const InputError&) {
       if (!validated) imu_->validate();  // an imu.csv error takes precedence
       throw;

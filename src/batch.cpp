@@ -16,6 +16,7 @@
 #include <thread>
 
 #include "phonenav/error.hpp"
+#include "phonenav/input_check.hpp"
 #include "phonenav/io/atomic_file.hpp"
 #include "phonenav/io/csv.hpp"
 #include "phonenav/io/formats.hpp"
@@ -328,18 +329,7 @@ Loaded load(const TripSpec& t) {
     l.warnings = std::move(r.stats.warnings);
   }
   if (l.imu.samples.empty()) throw InputError(imu_name, 0, 0, "no IMU samples");
-  if (!l.gnss.fixes.empty()) {
-    const double a0 = l.imu.samples.front().time, a1 = l.imu.samples.back().time;
-    const double b0 = l.gnss.fixes.front().time, b1 = l.gnss.fixes.back().time;
-    if (b1 < a0 || b0 > a1) {
-      char buf[512];
-      std::snprintf(buf, sizeof buf,
-                    "the IMU and GNSS time ranges do not overlap: IMU %.3f .. %.3f s, GNSS %.3f .. %.3f s "
-                    "(both files must share one time base)",
-                    a0, a1, b0, b1);
-      throw InputError(gnss_name.empty() ? imu_name : gnss_name, 0, 0, buf);
-    }
-  }
+  require_time_overlap(l.imu.samples.front().time, l.imu.samples.back().time, l.gnss, imu_name, gnss_name);
   return l;
 }
 

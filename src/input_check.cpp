@@ -2,6 +2,8 @@
 // include/phonenav/input_check.hpp and docs/formats.md "Bad input".
 #include "phonenav/input_check.hpp"
 
+#include "phonenav/error.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -24,6 +26,20 @@ std::string fmt(const char* f, double a, double b = 0.0, double c = 0.0) {
 }
 std::string prefixed(const std::string& name, const std::string& msg) { return name.empty() ? msg : name + ": " + msg; }
 }  // namespace
+
+void require_time_overlap(double a0, double a1, const GnssSeries& gnss, const std::string& imu_name,
+                          const std::string& gnss_name) {
+  if (gnss.fixes.empty()) return;
+  const double b0 = gnss.fixes.front().time, b1 = gnss.fixes.back().time;
+  if (b1 < a0 || b0 > a1) {
+    char buf[512];
+    std::snprintf(buf, sizeof buf,
+                  "the IMU and GNSS time ranges do not overlap: IMU %.3f .. %.3f s, GNSS %.3f .. %.3f s "
+                  "(both files must share one time base)",
+                  a0, a1, b0, b1);
+    throw InputError(gnss_name.empty() ? imu_name : gnss_name, 0, 0, buf);
+  }
+}
 
 void InputCheck::axis_add(Axis& a, double v, double t) {
   if (v > a.max) {

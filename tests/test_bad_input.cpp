@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "phonenav/batch.hpp"
 #include "phonenav/io/csv.hpp"
 #include "phonenav/sim/simulator.hpp"
 #include "test_util.hpp"
@@ -360,6 +361,14 @@ TEST(BadInput, TimeBasesDoNotOverlap) {
   expect_has(o.r.err, "IMU 0.000 .. 240.000 s");
   expect_has(o.r.err, "GNSS 1700000000.000 .. 1700000240.000 s");
   EXPECT_FALSE(o.nav_exists);
+  // The batch path (process_trip: `phonenav batch`, Python, Dask) on the same folder: a failed row with the same
+  // message, no nav.csv.
+  const fs::path out = o.dir / "batch_out";
+  const phonenav::batch::TripRow row = phonenav::batch::process_trip(phonenav::batch::trip_spec(o.dir.string(), "no_overlap"), out.string());
+  EXPECT_EQ(row.status, "failed");
+  expect_has(row.error, "input error: ");
+  expect_has(row.error, "the IMU and GNSS time ranges do not overlap: IMU 0.000 .. 240.000 s, GNSS 1700000000.000");
+  EXPECT_FALSE(fs::exists(out / "nav.csv"));
 }
 
 TEST(BadInput, MissingFiles) {

@@ -141,6 +141,39 @@ TEST(Smoother, RtsEqualsBatchLeastSquaresOnLinearGaussianToy) {
 // x_post = x_prior (+) D; the smoothed error about x_post is carried to the prior's coordinates by
 // J = d[(x_post (+) d) (-) x_prior]/dd = I - 1/2 skew(D) on the attitude and mount blocks (to O(|D|^2)); the forward
 // reset Jacobian (prior -> post coordinates) is its inverse, I + 1/2 skew(D) with these left-multiplied errors.
+// The fixed-size SPD solve of the backward step against Eigen's LLT: random well-conditioned matrices, a navigation-
+// like scale spread (1e4 next to 1e-10: 14 orders of magnitude), and refusal of indefinite ones.
+TEST(Smoother, SpdSolveMatchesEigenLlt) {
+  using M = Eigen::Matrix<double, 18, 18>;
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> n01;
+  for (int trial = 0; trial < 50; ++trial) {
+    M A, B;
+    for (int i = 0; i < 18; ++i)
+      for (int j = 0; j < 18; ++j) A(i, j) = n01(rng), B(i, j) = n01(rng);
+    M P = A * A.transpose() + 0.1 * M::Identity();
+    if (trial % 2 == 1) {
+      Eigen::Matrix<double, 18, 1> sc;
+      for (int i = 0; i < 18; ++i) sc(i) = std::pow(10.0, 2.0 - 7.0 * i / 17.0);  // 1e2 ... 1e-5
+      P = (sc.asDiagonal() * P * sc.asDiagonal()).eval();
+    }
+    M X = B;
+    ASSERT_TRUE(phonenav::spd_solve_in_place<18>(P, X));
+    const M ref = P.llt().solve(B);
+    // backward stable like LLT: residual at rounding level relative to |P| |X|; equal to LLT's where P is
+    // well conditioned (the scaled ones have condition numbers near 1e14, where two stable solves differ)
+    EXPECT_LT((P * X - B).norm() / (P.norm() * X.norm()), 1e-14) << "trial " << trial;
+    if (trial % 2 == 0) {
+      EXPECT_LT((X - ref).norm() / ref.norm(), 1e-10) << "trial " << trial;
+    }
+  }
+  M P = M::Identity();
+  P(7, 7) = -1e-3;
+  M X = M::Ones();
+  EXPECT_FALSE(phonenav::spd_solve_in_place<18>(P, X));
+  EXPECT_EQ(X, M::Ones());  // unchanged when refused
+}
+
 TEST(Smoother, ResetJacobianMatchesFiniteDifferences) {
   Nominal xm;
   xm.nav.lat = 0.9;

@@ -29,6 +29,12 @@
 
 namespace phonenav {
 
+/// Throws InputError (naming the GNSS file, else the IMU file) when the IMU time range [imu_t0, imu_t1] and the
+/// GNSS fixes' time range do not overlap: the message shows both ranges (both files must share one time base).
+/// No fixes: nothing to check (the summary reports "no GNSS fixes").
+void require_time_overlap(double imu_t0, double imu_t1, const GnssSeries& gnss, const std::string& imu_name,
+                          const std::string& gnss_name);
+
 struct InputCheckOptions {
   std::size_t saturation_min_samples = 10;  // exact repeats of the extreme value that count as clipping
   double acc_saturation_min = 19.0;         // m/s^2: smaller extremes are not a sensor's range limit

@@ -25,6 +25,8 @@
 // whatever the trip length; disk use is ~3 kB per IMU epoch (docs/smoother.md).
 #pragma once
 
+#include <cmath>
+
 #include <cstddef>
 #include <functional>
 #include <string>
@@ -85,6 +87,40 @@ RunResult run_smoothed(const ImuSeries& imu, const GnssSeries& gnss, const Filte
 Eigen::Matrix<double, 18, 18> smoother_reset_jacobian18(const Eigen::Matrix<double, 18, 1>& D);
 Eigen::Matrix<double, 15, 15> smoother_reset_jacobian15(const Eigen::Matrix<double, 15, 1>& D);
 
+/// Solves P X = B in place (B := P^-1 B) for a symmetric positive definite N x N P, by a fixed-size Cholesky
+/// P = L L^T and two triangular substitutions over B's rows; false (B unchanged) if a pivot is not positive.
+/// Eigen's LLT::solveInPlace takes its dynamic-size blocked path at N = 18 and was 3.8 of the backward step's
+/// 5.4 us; this is 1.5 us. The substitutions run on B^T, so every operation is on a contiguous column of N.
+template <int N>
+bool spd_solve_in_place(const Eigen::Matrix<double, N, N>& P, Eigen::Matrix<double, N, N>& B) {
+  Eigen::Matrix<double, N, N> L;  // lower triangle used
+  double inv[N];
+  for (int j = 0; j < N; ++j) {
+    double s = P(j, j);
+    for (int k = 0; k < j; ++k) s -= L(j, k) * L(j, k);
+    if (!(s > 0.0) || !std::isfinite(s)) return false;
+    const double ljj = std::sqrt(s);
+    L(j, j) = ljj;
+    inv[j] = 1.0 / ljj;
+    for (int i = j + 1; i < N; ++i) {
+      double t = P(i, j);
+      for (int k = 0; k < j; ++k) t -= L(i, k) * L(j, k);
+      L(i, j) = t * inv[j];
+    }
+  }
+  Eigen::Matrix<double, N, N> Xt = B.transpose();  // column i of Xt is row i of B
+  for (int i = 0; i < N; ++i) {                    // L Y = B
+    for (int k = 0; k < i; ++k) Xt.col(i) -= L(i, k) * Xt.col(k);
+    Xt.col(i) *= inv[i];
+  }
+  for (int i = N - 1; i >= 0; --i) {  // L^T X = Y
+    for (int k = i + 1; k < N; ++k) Xt.col(i) -= L(k, i) * Xt.col(k);
+    Xt.col(i) *= inv[i];
+  }
+  B = Xt.transpose();
+  return true;
+}
+
 /// The RTS step given Phi P^+_{k-1} (see rts_step below).
 template <int N>
 void rts_step_phip(const Eigen::Matrix<double, N, 1>& e, const Eigen::Matrix<double, N, N>& Pe,
@@ -95,9 +131,7 @@ void rts_step_phip(const Eigen::Matrix<double, N, 1>& e, const Eigen::Matrix<dou
   // C^T = (P^-_k)^-1 Phi P^+_{k-1}. P^-_k is symmetric positive definite (Qd > 0); Cholesky copes with its wide
   // dynamic range (metres^2 next to (rad/s)^2) in double; LDLT with pivoting if it ever fails.
   MatN Ct = PhiP;
-  const Eigen::LLT<MatN> llt(P_prior);
-  if (llt.info() == Eigen::Success) llt.solveInPlace(Ct);
-  else Ct = P_prior.ldlt().solve(Ct).eval();
+  if (!spd_solve_in_place<N>(P_prior, Ct)) Ct = P_prior.ldlt().solve(PhiP).eval();
   d_prev.noalias() = Ct.transpose() * e;
   const MatN Dp = Pe - P_prior;
   MatN T;
