@@ -22,6 +22,7 @@ gnss:
   speed_sd_mps: 0.3  # speed 1-sigma when the fix has no speed_acc, m/s (course: this / speed, eq. 6)
   course_min_speed_mps: 3  # course ignored below this speed, m/s
   accuracy_scale: 1  # factor on the accuracy columns of gnss.csv
+  pos_corr_time_s: 0  # correlation time of the position errors (0: white); per update sd^2*max(1, 2 tau/dt), gated with sd^2, s
   gate_prob: 0.9999  # chi-square gate probability for GNSS updates (0 = no gate)
   reaccept_after: 5  # after this many consecutive gated-out position fixes the next is applied, the position covariance widened to its residual (0 = never)
   max_lag_s: 0.5  # late fixes older than this vs the last IMU sample are dropped, s

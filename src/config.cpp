@@ -41,6 +41,7 @@ const std::vector<Key>& keys() {
       {"speed_sd_mps", &FilterConfig::gnss_speed_sd, 1.0, "speed 1-sigma when the fix has no speed_acc, m/s (course: this / speed, eq. 6)", "gnss"},
       {"course_min_speed_mps", &FilterConfig::gnss_course_min_speed, 1.0, "course ignored below this speed, m/s", "gnss"},
       {"accuracy_scale", &FilterConfig::gnss_acc_scale, 1.0, "factor on the accuracy columns of gnss.csv", "gnss"},
+      {"pos_corr_time_s", &FilterConfig::gnss_pos_corr_time, 1.0, "correlation time of the position errors (0: white); per update sd^2*max(1, 2 tau/dt), gated with sd^2, s", "gnss"},
       {"gate_prob", &FilterConfig::gnss_gate_prob, 1.0, "chi-square gate probability for GNSS updates (0 = no gate)", "gnss"},
       {"reaccept_after", &FilterConfig::gnss_reaccept_after, 1.0, "after this many consecutive gated-out position fixes the next is applied, the position covariance widened to its residual (0 = never)", "gnss"},
       {"max_lag_s", &FilterConfig::gnss_max_lag, 1.0, "late fixes older than this vs the last IMU sample are dropped, s", "gnss"},
@@ -179,6 +180,8 @@ FilterConfig from_node(const YAML::Node& root, const std::string& name) {
   if (c.gnss_reaccept_after != std::floor(c.gnss_reaccept_after))
     throw ConfigError(name + ": gnss.reaccept_after must be a whole number");
   if (c.pseudo_rate_hz <= 0.0) throw ConfigError(name + ": pseudo.rate_hz must be positive");
+  if (!(c.gnss_pos_corr_time >= 0.0) || !std::isfinite(c.gnss_pos_corr_time))
+    throw ConfigError(name + ": gnss.pos_corr_time_s must be >= 0");
   if (!(c.cov_rate_hz >= 0.0) || !std::isfinite(c.cov_rate_hz)) throw ConfigError(name + ": imu.cov_rate_hz must be >= 0");
   if (c.hd_lookback_s < 0.0 || c.hd_lookback_s > 10.0) throw ConfigError(name + ": handling.lookback_s must be in [0, 10]");
   if (!(c.hd_onset_fraction > 0.0 && c.hd_onset_fraction <= 1.0))

@@ -405,6 +405,7 @@ class Engine {
       }
       for (auto& h : hyps_)
         if (h.active) apply_gnss(h.f, fx, t_now, h.a_ts_t);
+      if (fx.has_position()) last_pos_fix_time_ = fx.time;
       epoch_.gnss_update = true;
     }
   }
@@ -431,14 +432,33 @@ class Engine {
       const double sv = acc && std::isfinite(fx.v_acc) && fx.v_acc > 0 ? fx.v_acc * cfg_.gnss_acc_scale : cfg_.gnss_pos_sd_v;
       auto m = models::gnss_position(f.x, lat, lon, alt, sh, sv);
       ModelCounter& c = f.counters[static_cast<int>(Model::Position)];
+      // Time-correlated fix errors (gnss.pos_corr_time_s = tau > 0): fixes dt apart carry the information of
+      // white ones 2 tau apart (a first-order Gauss-Markov error has the spectral density 2 sd^2 tau at zero
+      // frequency), so each update uses R sd^2 * 2 tau/dt (at least sd^2). Taken as white, fixes averaging a slowly
+      // wandering error made the position SD 3-6 times too small on simulated drives. The outlier gate still
+      // tests the fix against its own sd: a multipath jump is judged by the per-fix error, not the averaged one.
+      double inflate = 1.0;
+      if (cfg_.gnss_pos_corr_time > 0.0 && std::isfinite(last_pos_fix_time_) && fx.time > last_pos_fix_time_)
+        inflate = std::max(1.0, 2.0 * cfg_.gnss_pos_corr_time / (fx.time - last_pos_fix_time_));
+      bool gated_out = false;
+      if (inflate > 1.0 && m.valid) {
+        f.flush_predict();
+        const Mat3 S = f.ekf.P.template block<3, 3>(L::R, L::R) + m.R;
+        const double nis = m.r.dot(S.ldlt().solve(m.r));
+        gated_out = gnss_gate_ > 0.0 && !(nis <= gnss_gate_);
+        m.R *= inflate;
+      }
       if (cfg_.gnss_reaccept_after > 0 && c.rejected_run >= cfg_.gnss_reaccept_after && m.valid) {
         // No lock-out (config.hpp gnss_reaccept_after): widen the position covariance by the residual, then
         // apply this fix ungated.
         f.flush_predict();
         for (int i = 0; i < 3; ++i) f.ekf.P(L::R + i, L::R + i) += m.r(i) * m.r(i);
         if (f.apply(m, 0.0, Model::Position).applied) ++c.reaccepted;
+      } else if (gated_out) {
+        UpdateResult rejected;  // not applied: counted like a gated-out update
+        f.count(rejected, Model::Position);
       } else {
-        f.apply(m, gnss_gate_, Model::Position);
+        f.apply(m, inflate > 1.0 ? 0.0 : gnss_gate_, Model::Position);
       }
     }
     const double ss = cfg_.gnss_use_accuracy && std::isfinite(fx.speed_acc) && fx.speed_acc > 0
@@ -969,6 +989,7 @@ class Engine {
   bool stationary_ = false;
   double stationary_time_ = 0.0;  // s since the standstill began
   double last_fix_speed_ = kNaN, last_fix_speed_time_ = -1e300;
+  double last_pos_fix_time_ = kNaN;  // the last fix with a position applied (gnss.pos_corr_time_s)
   // handling detector
   struct DetSample {
     double t;

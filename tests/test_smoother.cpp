@@ -274,11 +274,10 @@ struct SeedScores {
   Err F, S, S60;  // forward t >= 60 s; smoothed whole trip; smoothed t >= 60 s
 };
 
-SeedScores run_seeds(const sim::Scenario& sc, int kSeeds, std::uint64_t seed0) {
+SeedScores run_seeds(const sim::Scenario& sc, int kSeeds, std::uint64_t seed0, const FilterConfig& cfg = default_config()) {
   std::vector<Err> fw(kSeeds), sm(kSeeds), sm60(kSeeds);
   parallel_for(kSeeds, [&](int i) {
     const sim::SimOutput sim = sim::simulate(sc, seed0 + i);
-    const FilterConfig cfg = default_config();
     fw[i] = score(run_filter(sim.imu, sim.gnss, cfg).epochs, sim.truth, 60.0);
     const RunResult r = run_smoothed(sim.imu, sim.gnss, cfg);
     sm[i] = score(r.epochs, sim.truth, -1e300);
@@ -341,6 +340,30 @@ TEST(Smoother, SmoothedNeesInBandWithMatchedGnssModel) {
   EXPECT_LE(att, hi);
   EXPECT_GE(att, 0.8 * att_f);
   for (int k = 0; k < 3; ++k) EXPECT_LE(rmse_deg(o.S, k), rmse_deg(o.F, k)) << "axis " << k;
+}
+
+// The default scenario's GNSS position errors are Gauss-Markov (30 s): with gnss.pos_corr_time_s set to that time
+// constant the filter weighs the fixes as the information they carry, and the smoothed SDs are honest there too:
+// position NEES within the 95 % band, attitude NEES at most the band's top; accuracy no worse than the white model's.
+TEST(Smoother, SmoothedNeesInBandWithGaussMarkovGnssModelled) {
+  const int kSeeds = phonenav::test_support::scaled(8, 3);
+  const sim::Scenario sc = sim::default_scenario();
+  FilterConfig cfg = default_config();
+  cfg.gnss_pos_corr_time = sc.gnss_pos_gm_tau_s;
+  std::printf("default scenario, gnss.pos_corr_time_s %.0f, %d seeds:\n", cfg.gnss_pos_corr_time, kSeeds);
+  const SeedScores o = run_seeds(sc, kSeeds, 9250, cfg);
+  std::printf("the same seeds, fixes taken as white:\n");
+  const SeedScores w = run_seeds(sc, kSeeds, 9250);
+  const double lo = chi2_quantile(3 * kSeeds, 0.025) / kSeeds, hi = chi2_quantile(3 * kSeeds, 0.975) / kSeeds;
+  const double pos = o.S.nees_pos / o.S.n, att = o.S.nees_att / o.S.n;
+  EXPECT_GE(pos, lo);
+  EXPECT_LE(pos, hi);
+  EXPECT_LE(att, hi);
+  EXPECT_GT(w.S.nees_pos / w.S.n, hi);  // the white model is over-confident here (the test can tell)
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_LE(rmse_deg(o.S, k), rmse_deg(o.F, k)) << "axis " << k;
+    EXPECT_LE(rmse_deg(o.S, k), 1.1 * rmse_deg(w.S, k)) << "axis " << k;
+  }
 }
 
 // A 60 s GNSS outage in the middle of a drive: the smoother bridges it from both sides. RMS horizontal error over

@@ -38,6 +38,8 @@ struct FilterConfig {
   double gnss_course_min_speed = 3.0;   // m/s: course ignored below
   bool gnss_use_accuracy = true;        // use h_acc, v_acc, speed_acc, course_acc when present
   double gnss_acc_scale = 1.0;          // multiplies the accuracy columns
+  double gnss_pos_corr_time = 0.0;      // s (YAML gnss.pos_corr_time_s): correlation time of the fixes' position
+                                        // errors; each update's R is sd^2*max(1, 2 tau/dt), the gate uses sd^2
   double gnss_gate_prob = 0.9999;       // chi-square gate probability (0: no gating)
   // Re-acceptance (no lock-out): after this many consecutive gated-out position fixes the next position fix is
   // applied anyway, with the position covariance first widened by its residual (the filter, not the fixes, is
