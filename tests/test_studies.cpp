@@ -198,41 +198,42 @@ TEST(MonteCarlo, DeterministicRegardlessOfThreadCount) {
   const MonteCarloResult r1 = run_montecarlo(src, 3, paper_config(), o);
   o.threads = 3;
   const MonteCarloResult r3 = run_montecarlo(src, 3, paper_config(), o);
-  EXPECT_EQ(r1.summary["results"].dump(), r3.summary["results"].dump());
-  EXPECT_EQ(r1.summary["per_run"].dump(), r3.summary["per_run"].dump());
+  EXPECT_EQ(r1.summary.at("results").dump(), r3.summary.at("results").dump());
+  EXPECT_EQ(r1.summary.at("per_run").dump(), r3.summary.at("per_run").dump());
   ASSERT_EQ(r1.curves.rows.size(), r3.curves.rows.size());
   for (std::size_t k = 0; k < r1.curves.rows.size(); ++k)
     for (std::size_t c = 0; c < r1.curves.rows[k].size(); ++c) {
       const double a = r1.curves.rows[k][c], b = r3.curves.rows[k][c];
       ASSERT_TRUE((std::isnan(a) && std::isnan(b)) || a == b) << "row " << k << " column " << r1.curves.columns[c];
     }
-  EXPECT_EQ(r3.summary["threads"].get<int>(), 3);
+  EXPECT_EQ(r3.summary.at("threads").get<int>(), 3);
 }
 
+// (results.json is read with at(): a missing key fails the test instead of aborting the binary)
 TEST(MonteCarlo, PaperTrajectoryEightRunsAccuracy) {
   PHONENAV_REQUIRE_DATA("paper-sim/trajectory/imu_vehicle.csv");
   auto traj = std::make_shared<PaperTrajectory>(load_paper_trajectory((paper_dir() / "trajectory").string()));
   const TrialSource src = [traj](int i) { return paper_realization(*traj, run_seed(1, i)); };
   const MonteCarloResult r = run_montecarlo(src, 8, paper_config(), {});
-  const auto& res = r.summary["results"];
+  const auto& res = r.summary.at("results");
   // Truth-only references: the paper's zero-estimate figures and the running-mean roll bound.
-  EXPECT_NEAR(r.summary["zero_estimate_rmse_whole_deg"]["roll"].get<double>(), 5.735, 0.01);
-  EXPECT_NEAR(r.summary["zero_estimate_rmse_whole_deg"]["pitch"].get<double>(), 4.288, 0.01);
-  EXPECT_NEAR(r.summary["roll_running_mean_bound_deg"]["after_settle"].get<double>(), 1.226, 0.01);
+  EXPECT_NEAR(r.summary.at("zero_estimate_rmse_whole_deg").at("roll").get<double>(), 5.735, 0.01);
+  EXPECT_NEAR(r.summary.at("zero_estimate_rmse_whole_deg").at("pitch").get<double>(), 4.288, 0.01);
+  EXPECT_NEAR(r.summary.at("roll_running_mean_bound_deg").at("after_settle").get<double>(), 1.226, 0.01);
   // The oracle bound (AR(1) best linear unbiased estimate, tau 1.2 s): 1.104 from a dense solve of the Toeplitz
   // covariance in numpy on truth.csv, independent of this code's closed form.
-  EXPECT_NEAR(r.summary["roll_oracle_bound_deg"]["after_settle"].get<double>(), 1.104, 0.01);
+  EXPECT_NEAR(r.summary.at("roll_oracle_bound_deg").at("after_settle").get<double>(), 1.104, 0.01);
   // Accuracy after 60 s: at least as good as the authors' filter on this noise model (1.31 / 0.85 / 2.28 deg,
   // SOURCE.md), with a margin for 8 runs.
-  EXPECT_LT(res["vehicle_rmse_after_settle_deg"]["roll"].get<double>(), 2.0);
-  EXPECT_LT(res["vehicle_rmse_after_settle_deg"]["pitch"].get<double>(), 1.3);
-  EXPECT_LT(res["vehicle_rmse_after_settle_deg"]["yaw"].get<double>(), 2.5);
-  EXPECT_EQ(res["failed"]["count"].get<int>(), 0);
-  EXPECT_EQ(res["convergence"]["not_converged"].get<int>(), 0);
+  EXPECT_LT(res.at("vehicle_rmse_after_settle_deg").at("roll").get<double>(), 2.0);
+  EXPECT_LT(res.at("vehicle_rmse_after_settle_deg").at("pitch").get<double>(), 1.3);
+  EXPECT_LT(res.at("vehicle_rmse_after_settle_deg").at("yaw").get<double>(), 2.5);
+  EXPECT_EQ(res.at("failed").at("count").get<int>(), 0);
+  EXPECT_EQ(res.at("convergence").at("not_converged").get<int>(), 0);
   // Bookkeeping: one curve row per 0.05 s over 0 .. 119.5 s; the runs all scored after initialization.
   EXPECT_EQ(r.curves.rows.size(), 2391u);
   EXPECT_EQ(r.curves.rows.back()[1], 8.0);
-  EXPECT_EQ(r.summary["per_run"].size(), 8u);
+  EXPECT_EQ(r.summary.at("per_run").size(), 8u);
 }
 
 TEST(MonteCarlo, SavedRealizationsBesideTheAuthors) {
@@ -244,11 +245,11 @@ TEST(MonteCarlo, SavedRealizationsBesideTheAuthors) {
   const MonteCarloResult r = run_montecarlo(src, 2, paper_config(), o);
   ASSERT_TRUE(r.summary.contains("reference"));
   // The authors' filter on run_001/002: its per-run error is a few degrees at most after 60 s.
-  const double ref_roll = r.summary["reference"]["vehicle_rmse_after_settle_deg"]["roll"].get<double>();
+  const double ref_roll = r.summary.at("reference").at("vehicle_rmse_after_settle_deg").at("roll").get<double>();
   EXPECT_GT(ref_roll, 0.1);
   EXPECT_LT(ref_roll, 4.0);
   EXPECT_EQ(r.reference_curves.rows.size(), 2391u);
-  EXPECT_EQ(r.summary["per_run"][0]["name"].get<std::string>(), "run_001");
+  EXPECT_EQ(r.summary.at("per_run").at(0).at("name").get<std::string>(), "run_001");
 }
 
 TEST(MonteCarlo, RejectsTheStandardFilter) {
@@ -302,7 +303,7 @@ TEST(Outage, WithholdsTheWindowAndScoresBothFilters) {
   o.window_s = 30.0;
   o.report_at_s = {10.0, 30.0};
   const OutageResult r = run_outage(src, 1, default_config(), o);
-  EXPECT_EQ(r.summary["windows"].get<int>(), 3);  // 80-110, 110-140, 140-170
+  EXPECT_EQ(r.summary.at("windows").get<int>(), 3);  // 80-110, 110-140, 140-170
   ASSERT_EQ(r.curves.rows.size(), 31u);           // tau = 0 .. 30 s
   for (const auto& row : r.curves.rows) {
     EXPECT_EQ(row[5], 3.0);  // aligned_n
@@ -311,7 +312,7 @@ TEST(Outage, WithholdsTheWindowAndScoresBothFilters) {
   // Dead reckoning: the error grows through the outage for the standard filter.
   EXPECT_GT(r.curves.rows[30][2], r.curves.rows[1][2]);
   // The aligned filter with its pseudo-observations drifts less than the standard one 30 s in.
-  EXPECT_LT(r.summary["aligned_rms_m"]["30"].get<double>(), r.summary["standard_rms_m"]["30"].get<double>());
+  EXPECT_LT(r.summary.at("aligned_rms_m").at("30").get<double>(), r.summary.at("standard_rms_m").at("30").get<double>());
 }
 
 TEST(Truth, InterpolatesBetweenSamplesAndIsExactOnThem) {
