@@ -5,18 +5,17 @@
 //   phonenav montecarlo --scenario YAML      drives from the simulator ("default": the built-in scenario)
 //
 // Writes DIR/results.json and DIR/curves.csv (+ DIR/curves_reference.csv with --realizations).
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
-#include <mutex>
 
 #include "commands.hpp"
 #include "phonenav/config.hpp"
 #include "phonenav/io/atomic_file.hpp"
 #include "phonenav/sim/simulator.hpp"
 #include "phonenav/studies.hpp"
+#include "study_common.hpp"
 
 namespace phonenav::cli {
 namespace {
@@ -34,14 +33,6 @@ struct McArgs {
   CLI::Option* paper_opt = nullptr;
   CLI::Option* runs_opt = nullptr;
 };
-
-/// A path given relative to the current folder, or failing that found in the project tree.
-std::string resolve_data_path(const std::string& p) {
-  std::error_code ec;
-  if (fs::exists(p, ec)) return p;
-  const std::string f = studies::find_project_path(p);
-  return f.empty() ? p : f;
-}
 
 double getd(const json& j, const char* a, const char* b) {
   if (!j.contains(a) || !j[a].contains(b) || j[a][b].is_null()) return NAN;
@@ -102,12 +93,7 @@ int montecarlo_cmd(McArgs& a) {
   if (a.paper_opt->count() > 0) {
     const std::string dir = resolve_data_path(a.paper);
     *traj = studies::load_paper_trajectory(dir);
-    const std::uint64_t base = a.seed;
-    src = [traj, base](int i) {
-      studies::Trial t = studies::paper_realization(*traj, studies::run_seed(base, i));
-      t.name = "paper#" + std::to_string(i);
-      return t;
-    };
+    src = paper_trial_source(traj, a.seed);
     opt.grid_s = 0.05;
     source = {{"kind", "paper"}, {"trajectory", dir}, {"base_seed", a.seed},
               {"noise_model", "SOURCE.md (Main2.m): uniform mount angles, uniform biases, white noise, 1 Hz GNSS"}};
@@ -120,18 +106,14 @@ int montecarlo_cmd(McArgs& a) {
       return kInput;
     }
     if (a.runs_opt->count() == 0 || runs > static_cast<int>(dirs->size())) runs = static_cast<int>(dirs->size());
-    src = [dirs](int i) { return studies::load_saved_realization((*dirs)[i]); };
+    src = saved_trial_source(dirs);
     opt.grid_s = 0.05;
     opt.compare_reference = true;
     source = {{"kind", "realizations"}, {"folder", dir}, {"count", runs}};
     what = "saved realizations";
   } else {
     *sc = a.scenario == "default" ? sim::default_scenario() : sim::load_scenario_yaml(a.scenario);
-    const std::uint64_t base = a.seed;
-    src = [sc, base](int i) {
-      const std::uint64_t s = studies::run_seed(base, i);
-      return studies::trial_from_simulation(sim::simulate(*sc, s), s, "scenario#" + std::to_string(i));
-    };
+    src = scenario_trial_source(sc, a.seed);
     opt.grid_s = 1.0 / sc->imu_rate_hz;
     source = {{"kind", "scenario"}, {"scenario", a.scenario}, {"base_seed", a.seed},
               {"parameters", sim::scenario_to_json(*sc)}};
@@ -144,22 +126,12 @@ int montecarlo_cmd(McArgs& a) {
   }
 
   const bool tty = stderr_is_tty() && !a.quiet;
-  const auto t0 = std::chrono::steady_clock::now();
-  if (tty) {
-    opt.progress = [t0](int done, int total) {
-      const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      std::fprintf(stderr, "\r%s", studies::progress_line(done, total, el).c_str());
-      std::fflush(stderr);
-    };
-  }
+  opt.progress = stderr_progress(tty, "runs");
   studies::MonteCarloResult res = studies::run_montecarlo(src, runs, cfg, opt);
   if (tty) std::fprintf(stderr, "\n");
 
   json& j = res.summary;
-  j["source"] = source;
-  j["config_file"] = config_file.empty() ? json(nullptr) : json(config_file);
-  j["config_yaml"] = config_to_yaml(cfg);
-  j["command"] = studies::process_command_line();
+  stamp_study_summary(j, source, config_file, cfg);
   fs::create_directories(a.out);
   res.curves.write_csv(a.out + "/curves.csv");
   if (!res.reference_curves.rows.empty()) res.reference_curves.write_csv(a.out + "/curves_reference.csv");

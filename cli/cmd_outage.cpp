@@ -7,7 +7,6 @@
 //   phonenav outage --imu imu.csv --gnss gnss.csv --truth truth.csv   a real drive with a reference trajectory
 //
 // Writes DIR/results.json and DIR/curves.csv.
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -21,6 +20,7 @@
 #include "phonenav/sim/simulator.hpp"
 #include "phonenav/studies.hpp"
 #include "run_common.hpp"
+#include "study_common.hpp"
 
 namespace phonenav::cli {
 namespace {
@@ -38,13 +38,6 @@ struct OutArgs {
   bool to_end = false, quiet = false;
   CLI::Option *paper_opt = nullptr, *runs_opt = nullptr, *window_opt = nullptr, *first_opt = nullptr;
 };
-
-std::string resolve_data_path(const std::string& p) {
-  std::error_code ec;
-  if (fs::exists(p, ec)) return p;
-  const std::string f = studies::find_project_path(p);
-  return f.empty() ? p : f;
-}
 
 int outage_cmd(OutArgs& a) {
   const bool paper = a.paper_opt->count() > 0;
@@ -79,12 +72,7 @@ int outage_cmd(OutArgs& a) {
     const std::string root = resolve_data_path(a.paper);
     if (a.generate > 0) {
       *traj = studies::load_paper_trajectory((fs::path(root) / "trajectory").string());
-      const std::uint64_t base = a.seed;
-      src = [traj, base](int i) {
-        studies::Trial t = studies::paper_realization(*traj, studies::run_seed(base, i));
-        t.name = "paper#" + std::to_string(i);
-        return t;
-      };
+      src = paper_trial_source(traj, a.seed);
       trials = a.generate;
       source = {{"kind", "paper-generated"}, {"trajectory", (fs::path(root) / "trajectory").string()},
                 {"base_seed", a.seed}, {"count", trials}};
@@ -95,16 +83,12 @@ int outage_cmd(OutArgs& a) {
         return kInput;
       }
       if (a.runs_opt->count() == 0 || trials > static_cast<int>(dirs->size())) trials = static_cast<int>(dirs->size());
-      src = [dirs](int i) { return studies::load_saved_realization((*dirs)[i]); };
+      src = saved_trial_source(dirs);
       source = {{"kind", "realizations"}, {"folder", root}, {"count", trials}};
     }
   } else if (!a.scenario.empty()) {
     *sc = a.scenario == "default" ? sim::default_scenario() : sim::load_scenario_yaml(a.scenario);
-    const std::uint64_t base = a.seed;
-    src = [sc, base](int i) {
-      const std::uint64_t s = studies::run_seed(base, i);
-      return studies::trial_from_simulation(sim::simulate(*sc, s), s, "scenario#" + std::to_string(i));
-    };
+    src = scenario_trial_source(sc, a.seed);
     source = {{"kind", "scenario"}, {"scenario", a.scenario}, {"base_seed", a.seed}, {"count", trials},
               {"parameters", sim::scenario_to_json(*sc)}};
   } else {
@@ -141,21 +125,11 @@ int outage_cmd(OutArgs& a) {
     return kUsage;
   }
   const bool tty = stderr_is_tty() && !a.quiet;
-  const auto t0 = std::chrono::steady_clock::now();
-  if (tty) {
-    opt.progress = [t0](int done, int total) {
-      const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      std::fprintf(stderr, "\r%s", studies::progress_line(done, total, el, "filter runs").c_str());
-      std::fflush(stderr);
-    };
-  }
+  opt.progress = stderr_progress(tty, "filter runs");
   studies::OutageResult res = studies::run_outage(src, trials, cfg, opt);
   if (tty) std::fprintf(stderr, "\n");
   json& j = res.summary;
-  j["source"] = source;
-  j["config_file"] = config_file.empty() ? json(nullptr) : json(config_file);
-  j["config_yaml"] = config_to_yaml(cfg);
-  j["command"] = studies::process_command_line();
+  stamp_study_summary(j, source, config_file, cfg);
   fs::create_directories(a.out);
   res.curves.write_csv(a.out + "/curves.csv");
   {
