@@ -571,7 +571,10 @@ class Engine {
   /// frame (the gyro reads only the Earth rate, so integrating its noise would only add drift), position advances
   /// with the (near-zero) velocity, and the covariance gets the accelerometer, bias and mount noise but no
   /// attitude noise; the zero-velocity and zero-rotation updates then bound velocity and gyro bias.
-  void hold_propagate(Filter<L>& f, double dt) {
+  /// The nominal position moved dt at constant velocity (no IMU integrated), after any deferred covariance
+  /// propagation; returns the error transition of that step, I + dt E_RV. Shared by the stationary hold and the
+  /// IMU-gap bridge.
+  static MatN constant_velocity_step(Filter<L>& f, double dt) {
     f.flush_predict();
     NavState& n = f.x.nav;
     const earth::Radii R = earth::radii(n.lat);
@@ -580,6 +583,11 @@ class Engine {
     n.h -= n.v_ts_t.z() * dt;
     MatN Phi = MatN::Identity();
     Phi.template block<3, 3>(L::R, L::V) = Mat3::Identity() * dt;
+    return Phi;
+  }
+
+  void hold_propagate(Filter<L>& f, double dt) {
+    const MatN Phi = constant_velocity_step(f, dt);
     VecN q = qc_ * dt;
     q.template segment<3>(L::PSI).setZero();
     if (f.dense_reference) {
@@ -837,14 +845,7 @@ class Engine {
   }
 
   void bridge_gap(Filter<L>& f, double dt) {
-    f.flush_predict();
-    NavState& n = f.x.nav;
-    const earth::Radii R = earth::radii(n.lat);
-    n.lat += n.v_ts_t.x() * dt / (R.R_N + n.h);
-    n.lon = wrap_pi(n.lon + n.v_ts_t.y() * dt / ((R.R_E + n.h) * std::cos(n.lat)));
-    n.h -= n.v_ts_t.z() * dt;
-    MatN Phi = MatN::Identity();
-    Phi.template block<3, 3>(L::R, L::V) = Mat3::Identity() * dt;
+    const MatN Phi = constant_velocity_step(f, dt);
     MatN Q = MatN::Zero();
     const double sv = 2.0 * dt, sa = 10.0 * kDeg * dt;
     Q.template block<3, 3>(L::V, L::V).diagonal().setConstant(sv * sv);
