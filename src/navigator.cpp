@@ -1,9 +1,11 @@
 // The navigator: scheduling, initialization and the yaw-hypothesis bank. See include/phonenav/navigator.hpp.
 #include "phonenav/navigator.hpp"
 
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <deque>
 #include <limits>
@@ -241,10 +243,7 @@ class Engine {
     return epoch_;
   }
   bool initialized() const { return initialized_; }
-  double handling_onset() const {
-    if constexpr (L::has_mount) return handling_ ? onset_ : kNaN;
-    else return kNaN;
-  }
+  double handling_onset() const { return handling_ ? onset_ : kNaN; }  // handling_: aligned filter only
   NavSummary summary() const {
     NavSummary s = sum_;
     if (best_ >= 0) s.counters = hyps_[best_].f.counters;
@@ -443,9 +442,7 @@ class Engine {
       bool gated_out = false;
       if (inflate > 1.0 && m.valid) {
         f.flush_predict();
-        const Mat3 S = f.ekf.P.template block<3, 3>(L::R, L::R) + m.R;
-        const double nis = m.r.dot(S.ldlt().solve(m.r));
-        gated_out = gnss_gate_ > 0.0 && !(nis <= gnss_gate_);
+        gated_out = gnss_gate_ > 0.0 && !(evaluate(f, m).nis <= gnss_gate_);
         m.R *= inflate;
       }
       if (cfg_.gnss_reaccept_after > 0 && c.rejected_run >= cfg_.gnss_reaccept_after && m.valid) {
@@ -455,8 +452,9 @@ class Engine {
         for (int i = 0; i < 3; ++i) f.ekf.P(L::R + i, L::R + i) += m.r(i) * m.r(i);
         if (f.apply(m, 0.0, Model::Position).applied) ++c.reaccepted;
       } else if (gated_out) {
-        UpdateResult rejected;  // not applied: counted like a gated-out update
-        f.count(rejected, Model::Position);
+        // Not applied; counted like an update the filter gated out, with the NIS and likelihood under the noise it
+        // uses (a gated-out fix still scores the yaw hypotheses, as ErrorStateEkf::update reports it).
+        f.count(evaluate(f, m), Model::Position);
       } else {
         f.apply(m, inflate > 1.0 ? 0.0 : gnss_gate_, Model::Position);
       }
@@ -483,6 +481,29 @@ class Engine {
       f.apply(models::gnss_course(f.x, course, speed, ss, sc, cfg_.gnss_course_min_speed), gnss_gate1_,
               Model::Course);
     }
+  }
+
+  /// The NIS and log-likelihood of a linearized measurement against the filter's P (flushed by the caller), not
+  /// applied: S = H P H^T + R over the model's blocks. For a gate on another noise than the update's.
+  template <class Lin>
+  static UpdateResult evaluate(const Filter<L>& f, const Lin& m) {
+    constexpr int M = Lin::kRows, K = 3 * Lin::kBlocks;
+    UpdateResult res;
+    std::array<int, K> cols{};
+    if (!m.valid || !Filter<L>::block_columns(m, cols)) return res;
+    Eigen::Matrix<double, K, K> Pc;
+    for (int a = 0; a < K; ++a)
+      for (int b = 0; b < K; ++b) Pc(a, b) = f.ekf.P(cols[a], cols[b]);
+    const Eigen::Matrix<double, M, M> S = m.H * Pc * m.H.transpose() + m.R;
+    const Eigen::LLT<Eigen::Matrix<double, M, M>> llt(S);
+    if (llt.info() != Eigen::Success) return res;
+    res.nis = m.r.dot(llt.solve(m.r));
+    if (f.ekf.compute_likelihood) {
+      double log_det = 0.0;
+      for (int i = 0; i < M; ++i) log_det += 2.0 * std::log(llt.matrixLLT()(i, i));
+      res.log_likelihood = -0.5 * (res.nis + log_det + M * 1.8378770664093454836);  // log(2 pi)
+    }
+    return res;
   }
 
   /// record_time finite: keep the NHC NIS for the handling detector (the single filter after the bank).
@@ -922,7 +943,7 @@ class Engine {
     derive_pending_ = true;
     epoch_.hypothesis = bank_running_ ? best_ : winner_index_;
     epoch_.hypothesis_weight = weights_[best_];
-    epoch_.handling_onset = handling_ ? onset_ : kNaN;
+    epoch_.handling_onset = handling_onset();
     if (handling_) {
       epoch_.status = NavStatus::Handling;
     } else if (bank_running_) {

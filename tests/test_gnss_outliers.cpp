@@ -115,6 +115,16 @@ TEST(GnssOutliers, MultipathJumpsAreRejected) {
   std::printf("multipath without the gate: RMS %.2f max %.2f m\n", eu.rms, eu.max);
   EXPECT_GT(eu.max, e1.max + 1.0) << "the injected jumps are too small to test anything";
   EXPECT_GT(eu.rms, e1.rms + 0.3);
+  // With time-correlated fix errors modelled (gnss.pos_corr_time_s: R inflated for the update) the gate still
+  // tests each fix against its own sd: the same jumps are gated out, the good fixes kept.
+  FilterConfig gm = gate_config();
+  gm.gnss_pos_corr_time = 30.0;
+  const RunResult cg = run(trip().gnss, gm), rg = run(g, gm);
+  std::printf("multipath, pos_corr_time_s 30: position rejected %ld (clean run %ld)\n", pos(rg).rejected,
+              pos(cg).rejected);
+  EXPECT_GE(pos(rg).rejected - pos(cg).rejected, injected);
+  EXPECT_LE(pos(rg).rejected - pos(cg).rejected, injected + 3);
+  EXPECT_EQ(pos(rg).reaccepted, 0);
 }
 
 TEST(GnssOutliers, WrongFixAfterTunnelIsRejected) {
