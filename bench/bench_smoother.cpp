@@ -35,7 +35,11 @@ void BM_SmoothedRun(benchmark::State& state) {
   for (auto _ : state) {
     SmoothStats st;
     long rows = 0;
-    const RunResult r = run_smoothed(d.imu, d.gnss, default_config(), {}, [&](const NavEpoch&) { ++rows; }, {}, &st);
+    SmoothOptions so;
+    so.form = state.range(1) == 0 ? SmootherForm::Adjoint : SmootherForm::Rts;
+    RunOptions ro;
+    ro.output_rate_hz = static_cast<double>(state.range(2));
+    const RunResult r = run_smoothed(d.imu, d.gnss, default_config(), ro, [&](const NavEpoch&) { ++rows; }, so, &st);
     benchmark::DoNotOptimize(r.summary.imu_samples);
     bank += st.bank_pass_cpu_s;  // CPU time: the machine is shared
     fwd += st.forward_cpu_s;
@@ -48,6 +52,17 @@ void BM_SmoothedRun(benchmark::State& state) {
   state.counters["backward_over_forward"] = bwd / fwd;
   state.counters["backward_over_bank"] = bwd / bank;
 }
-BENCHMARK(BM_SmoothedRun)->Arg(20)->Arg(100)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_SmoothedRun)
+    ->ArgNames({"hz", "rts", "rows_hz"})
+    ->Args({20, 0, 0})
+    ->Args({20, 1, 0})
+    ->Args({100, 0, 0})
+    ->Args({100, 1, 0})
+    ->Args({20, 0, 1})
+    ->Args({20, 1, 1})
+    ->Args({100, 0, 1})
+    ->Args({100, 1, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(3);
 
 }  // namespace

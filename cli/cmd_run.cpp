@@ -36,9 +36,10 @@ struct RunArgs {
   EventCliOptions events_opt;  // --events-config
   double rate = 0.0;
   bool print_config = false;
-  bool smooth = false;          // --smooth: RTS backward pass over the whole trip (docs/smoother.md)
+  bool smooth = false;          // --smooth: backward pass over the whole trip (docs/smoother.md)
   double smooth_memory_mb = 160;  // --smooth-memory-mb
   std::string smooth_tmpdir;     // --smooth-tmpdir
+  std::string smooth_form = "adjoint";  // --smooth-form
   bool quiet = false;
 };
 
@@ -69,9 +70,10 @@ int run_cmd(const RunArgs& a) {
     last = e;
   });
   SmoothStats sst;
+  SmoothOptions so;
+  so.form = a.smooth_form == "rts" ? SmootherForm::Rts : SmootherForm::Adjoint;
   RunResult res;
   if (a.smooth) {
-    SmoothOptions so;
     so.memory_budget_bytes = static_cast<std::size_t>(a.smooth_memory_mb * 1048576.0);
     so.row_budget_bytes = std::max<std::size_t>(std::size_t{4} << 20, so.memory_budget_bytes * 3 / 10);
     so.spill_dir = a.smooth_tmpdir;
@@ -87,21 +89,7 @@ int run_cmd(const RunArgs& a) {
   if (const double rss = peak_resident_mb(); rss > 0.0) j["processing"]["peak_resident_mb"] = rss;
   j["smoothed"] = a.smooth;
   if (a.smooth) {
-    j["smoother"] = {{"method", "rts"},
-                     {"forward_passes", sst.forward_passes},
-                     {"hypothesis", sst.hypothesis},
-                     {"records", sst.records},
-                     {"rows", sst.rows},
-                     {"record_mb", sst.record_bytes / 1048576.0},
-                     {"spilled_mb", sst.spilled_bytes / 1048576.0},
-                     {"peak_memory_mb", sst.peak_memory_bytes / 1048576.0},
-                     {"bank_pass_s", sst.bank_pass_s},
-                     {"forward_s", sst.forward_s},
-                     {"backward_s", sst.backward_s},
-                     {"cpu_s", {{"bank_pass", sst.bank_pass_cpu_s}, {"forward", sst.forward_cpu_s},
-                                {"backward", sst.backward_cpu_s}}},
-                     {"note", "rows are RTS-smoothed over the whole trip (SDs too); mount, bank and counters are the "
-                              "forward filter's"}};
+    j["smoother"] = smoother_json(sst, so);
   }
   if (res.summary.imu_samples > 0) {
     const double span = in.imu_span();
@@ -140,7 +128,10 @@ Registrar reg("run", [](CLI::App& app, int* rc) {
   s->add_option("--rate", a->rate, "output rate in Hz (default: every IMU epoch)")->check(CLI::NonNegativeNumber);
   s->add_option("--format", a->format, "input format: csv (default), or an importer's name (see `phonenav import --help`)");
   s->add_flag("--smooth", a->smooth,
-              "smooth over the whole trip (RTS backward pass; the bank's winner from the start; docs/smoother.md)");
+              "smooth over the whole trip (backward pass; the bank's winner from the start; docs/smoother.md)");
+  s->add_option("--smooth-form", a->smooth_form,
+                "backward pass: adjoint (modified Bryson-Frazier, RTS while converging; default) or rts")
+      ->check(CLI::IsMember({"adjoint", "rts"}));
   s->add_option("--smooth-memory-mb", a->smooth_memory_mb,
                 "RAM for the smoother's epoch records before they spill to a temporary file (default 160)")
       ->check(CLI::PositiveNumber);

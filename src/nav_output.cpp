@@ -95,6 +95,28 @@ nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlo
 nlohmann::json deg3(const Vec3& v) { return {num(rad2deg(v(0))), num(rad2deg(v(1))), num(rad2deg(v(2)))}; }
 }  // namespace
 
+nlohmann::json smoother_json(const SmoothStats& st, const SmoothOptions& so) {
+  const bool adj = so.form == SmootherForm::Adjoint;
+  return {{"method", adj ? "adjoint" : "rts"},
+          {"rts_epochs", st.rts_epochs},
+          {"forward_passes", st.forward_passes},
+          {"hypothesis", st.hypothesis},
+          {"records", st.records},
+          {"rows", st.rows},
+          {"record_mb", st.record_bytes / 1048576.0},
+          {"spilled_mb", st.spilled_bytes / 1048576.0},
+          {"peak_memory_mb", st.peak_memory_bytes / 1048576.0},
+          {"bank_pass_s", st.bank_pass_s},
+          {"forward_s", st.forward_s},
+          {"backward_s", st.backward_s},
+          {"cpu_s", {{"bank_pass", st.bank_pass_cpu_s}, {"forward", st.forward_cpu_s}, {"backward", st.backward_cpu_s}}},
+          {"note", std::string(adj ? "adjoint (modified Bryson-Frazier) backward pass, RTS over the rts_epochs (the "
+                                     "converging start and any epoch whose covariance was edited); "
+                                   : "RTS backward pass; ") +
+                       "rows are smoothed over the whole trip (SDs too); mount, bank and counters are the forward "
+                       "filter's"}};
+}
+
 nlohmann::json summary_json(const NavSummary& s, const NavEpoch& last, const FilterConfig& cfg) {
   using nlohmann::json;
   json j;

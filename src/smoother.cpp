@@ -164,7 +164,9 @@ class SpillStack {
 
 // ---------------------------------------------------------------------------------------------------------------
 // One epoch as the backward pass needs it.
-enum : unsigned { kPredict = 1, kUpdate = 2, kOutput = 4, kGnss = 8, kGap = 16, kDensePhi = 32 };
+// kAdjoint: the record carries its updates in whitened form (ekf.hpp, UpdateObserver) and they account for the
+// whole change of P from P^- to P^+ (Recorder::flush checks the diagonal), so the adjoint form can step over it.
+enum : unsigned { kPredict = 1, kUpdate = 2, kOutput = 4, kGnss = 8, kGap = 16, kDensePhi = 32, kAdjoint = 64 };
 
 template <class L>
 struct EpochRecord {
@@ -177,6 +179,9 @@ struct EpochRecord {
   ImuSample imu;
   Nominal post, prior;        // prior only with kPredict | kUpdate (else = post)
   MatN P_prior, P_post, Phi;  // P_prior, Phi only with kPredict; P_post stored with kUpdate or without kPredict
+  // With kAdjoint: the epoch's applied updates in order, each [A, K, cols (K), W (N x A), H~ (A x K), z (A)].
+  std::vector<double> updates;
+  int n_updates = 0;
 };
 
 void put_nominal(const Nominal& x, std::vector<double>& b) {
@@ -258,6 +263,10 @@ void pack(const EpochRecord<L>& r, std::vector<double>& b) {
   }
   if ((r.flags & kUpdate) || !(r.flags & kPredict)) put_upper<N>(r.P_post, b);
   if ((r.flags & kUpdate) && (r.flags & kPredict)) put_nominal(r.prior, b);
+  if (r.flags & kAdjoint) {
+    b.push_back(r.n_updates);
+    b.insert(b.end(), r.updates.begin(), r.updates.end());
+  }
 }
 
 template <class L>
@@ -287,8 +296,14 @@ void unpack(const std::vector<double>& b, EpochRecord<L>& r) {
   }
   if ((r.flags & kUpdate) || !(r.flags & kPredict)) p = get_upper<N>(p, r.P_post);
   else r.P_post = r.P_prior;
-  if ((r.flags & kUpdate) && (r.flags & kPredict)) get_nominal(p, r.prior);
+  if ((r.flags & kUpdate) && (r.flags & kPredict)) p = get_nominal(p, r.prior);
   else r.prior = r.post;
+  r.updates.clear();
+  r.n_updates = 0;
+  if (r.flags & kAdjoint) {
+    r.n_updates = static_cast<int>(*p++);
+    r.updates.assign(p, b.data() + b.size());
+  }
 }
 
 bool same_nominal(const Nominal& a, const Nominal& b) {
@@ -310,6 +325,9 @@ class Recorder final : public StepRecorder<L::N> {
     flush();
     r_.t = t1;
     r_.flags = kPredict;
+    r_.updates.clear();
+    r_.n_updates = 0;
+    wsum_.setZero();
     r_.prior = prior;
     r_.post = prior;
     r_.P_prior = P_prior;
@@ -318,9 +336,24 @@ class Recorder final : public StepRecorder<L::N> {
     if (!phi_has_pattern<L>(Phi)) r_.flags |= kDensePhi;
     have_ = true;
   }
+  void on_update(int A, const double* W, int K, const int* cols, const double* Ht, const double* z) override {
+    if (!have_ || !(r_.flags & kPredict)) return;  // before the first predict: that record restarts anyway
+    std::vector<double>& u = r_.updates;
+    u.push_back(A);
+    u.push_back(K);
+    for (int j = 0; j < K; ++j) u.push_back(cols[j]);
+    u.insert(u.end(), W, W + N * A);
+    u.insert(u.end(), Ht, Ht + A * K);
+    u.insert(u.end(), z, z + A);
+    ++r_.n_updates;
+    for (int a = 0; a < A; ++a)
+      for (int i = 0; i < N; ++i) wsum_(i) += W[N * a + i] * W[N * a + i];
+  }
   void on_epoch_end(double t, const Nominal& post, const MatN& P_post) override {
     if (!have_) {
       r_.flags = 0;
+      r_.updates.clear();
+      r_.n_updates = 0;
       have_ = true;
     }
     r_.t = t;
@@ -341,6 +374,15 @@ class Recorder final : public StepRecorder<L::N> {
   void flush() {
     if (!have_) return;
     if ((r_.flags & kPredict) && !(same_nominal(r_.post, r_.prior) && r_.P_post == r_.P_prior)) r_.flags |= kUpdate;
+    // The reported updates explain P^+ only if P^+ = P^- - sum W W^T; its diagonal is the check (any other change
+    // of P, e.g. a position covariance widened to re-accept GNSS, or the dense reference path that does not
+    // report, shows there). The EKF subtracts W W^T by one fused multiply-add per term: rounding is ~1e-16.
+    if (r_.flags & kPredict) {
+      bool ok = true;
+      for (int i = 0; i < N && ok; ++i)
+        ok = std::abs(r_.P_post(i, i) - (r_.P_prior(i, i) - wsum_(i))) <= 1e-9 * r_.P_prior(i, i);
+      if (ok) r_.flags |= kAdjoint;
+    }
     pack(r_, buf_);
     s_.push(buf_.data(), buf_.size());
     ++records_;
@@ -352,6 +394,7 @@ class Recorder final : public StepRecorder<L::N> {
   SpillStack& s_;
   EpochRecord<L> r_;
   std::vector<double> buf_;
+  Eigen::Matrix<double, N, 1> wsum_ = Eigen::Matrix<double, N, 1>::Zero();  // sum of W(i, a)^2 over the updates
   bool have_ = false;
   long records_ = 0;
 };
@@ -451,9 +494,52 @@ void push_row(SpillStack& rows, const FilterConfig& cfg, double t, unsigned flag
   rows.push(row.data(), row.size());
 }
 
+// One RTS step from the smoothed (xs, Ps) at `cur`'s posterior to the smoothed correction d and covariance Ps_prev
+// about `prev`'s posterior (the formulas in smoother.hpp). `cur` has kPredict.
 template <class L>
-SmoothedStart<L> backward(SpillStack& recs, SpillStack& rows, const FilterConfig& cfg, const SmoothOptions& so,
-                          long& nrows) {
+void rts_back(const EpochRecord<L>& cur, const EpochRecord<L>& prev, const Nominal& xs,
+              const Eigen::Matrix<double, L::N, 1>& d_cur, const Eigen::Matrix<double, L::N, L::N>& Ps,
+              const SmoothOptions& so, Eigen::Matrix<double, L::N, 1>& d, Eigen::Matrix<double, L::N, L::N>& Ps_prev) {
+  constexpr int N = L::N;
+  using VecN = Eigen::Matrix<double, N, 1>;
+  using MatN = Eigen::Matrix<double, N, N>;
+  VecN e;
+  MatN Pe;
+  if (cur.flags & kUpdate) {
+    e = boxminus<L>(xs, cur.prior);
+    if (so.reset == SmootherReset::FirstOrder) {
+      // J P J^T with J = I except the 3x3 attitude (and mount) diagonal blocks: only those rows and columns.
+      const VecN D = boxminus<L>(cur.post, cur.prior);
+      const Mat3 Jp = Mat3::Identity() - 0.5 * skew(D.template segment<3>(L::PSI));
+      Pe = Ps;
+      Pe.template middleRows<3>(L::PSI) = Jp * Ps.template middleRows<3>(L::PSI);
+      if constexpr (L::has_mount) {
+        const Mat3 Jm = Mat3::Identity() - 0.5 * skew(D.template segment<3>(L::MNT));
+        Pe.template middleRows<3>(L::MNT) = Jm * Ps.template middleRows<3>(L::MNT);
+        Pe.template middleCols<3>(L::MNT) = (Pe.template middleCols<3>(L::MNT) * Jm.transpose()).eval();
+      }
+      Pe.template middleCols<3>(L::PSI) = (Pe.template middleCols<3>(L::PSI) * Jp.transpose()).eval();
+    } else {
+      Pe = Ps;
+    }
+  } else {
+    e = d_cur;  // the prior is the posterior
+    Pe = Ps;
+  }
+  // Phi P^+ from Phi's structure (rows r, v, psi full; the others diagonal), exact unless Phi was stored dense.
+  MatN PhiP;
+  if (cur.flags & kDensePhi) {
+    PhiP.noalias() = cur.Phi * prev.P_post;
+  } else {
+    PhiP.template topRows<9>().noalias() = cur.Phi.template topRows<9>() * prev.P_post;
+    for (int i = 9; i < N; ++i) PhiP.row(i) = cur.Phi(i, i) * prev.P_post.row(i);
+  }
+  rts_step_phip<N>(e, Pe, prev.P_post, PhiP, cur.P_prior, d, Ps_prev);
+}
+
+template <class L>
+SmoothedStart<L> backward_rts(SpillStack& recs, SpillStack& rows, const FilterConfig& cfg, const SmoothOptions& so,
+                              long& nrows) {
   constexpr int N = L::N;
   using VecN = Eigen::Matrix<double, N, 1>;
   using MatN = Eigen::Matrix<double, N, N>;
@@ -473,8 +559,6 @@ SmoothedStart<L> backward(SpillStack& recs, SpillStack& rows, const FilterConfig
     ++nrows;
   };
   emit(*pc);
-  VecN e;
-  MatN Pe;
   while (recs.pop(buf)) {
     unpack(buf, *pp);
     const EpochRecord<L>& cur = *pc;
@@ -484,36 +568,9 @@ SmoothedStart<L> backward(SpillStack& recs, SpillStack& rows, const FilterConfig
       d.setZero();
       Ps = prev.P_post;
     } else {
-      if (cur.flags & kUpdate) {
-        e = boxminus<L>(xs, cur.prior);
-        if (so.reset == SmootherReset::FirstOrder) {
-          // J P J^T with J = I except the 3x3 attitude (and mount) diagonal blocks: only those rows and columns.
-          const VecN D = boxminus<L>(cur.post, cur.prior);
-          const Mat3 Jp = Mat3::Identity() - 0.5 * skew(D.template segment<3>(L::PSI));
-          Pe = Ps;
-          Pe.template middleRows<3>(L::PSI) = Jp * Ps.template middleRows<3>(L::PSI);
-          if constexpr (L::has_mount) {
-            const Mat3 Jm = Mat3::Identity() - 0.5 * skew(D.template segment<3>(L::MNT));
-            Pe.template middleRows<3>(L::MNT) = Jm * Ps.template middleRows<3>(L::MNT);
-            Pe.template middleCols<3>(L::MNT) = (Pe.template middleCols<3>(L::MNT) * Jm.transpose()).eval();
-          }
-          Pe.template middleCols<3>(L::PSI) = (Pe.template middleCols<3>(L::PSI) * Jp.transpose()).eval();
-        } else {
-          Pe = Ps;
-        }
-      } else {
-        e = d;
-        Pe = Ps;
-      }
-      // Phi P^+ from Phi's structure (rows r, v, psi full; the others diagonal), exact unless Phi was stored dense.
-      MatN PhiP;
-      if (cur.flags & kDensePhi) {
-        PhiP.noalias() = cur.Phi * prev.P_post;
-      } else {
-        PhiP.template topRows<9>().noalias() = cur.Phi.template topRows<9>() * prev.P_post;
-        for (int i = 9; i < N; ++i) PhiP.row(i) = cur.Phi(i, i) * prev.P_post.row(i);
-      }
-      rts_step_phip<N>(e, Pe, prev.P_post, PhiP, cur.P_prior, d, Ps);
+      const MatN Ps_cur = Ps;
+      const VecN d_cur = d;
+      rts_back<L>(cur, prev, xs, d_cur, Ps_cur, so, d, Ps);
     }
     xs = boxplus<L>(prev.post, d);
     emit(prev);
@@ -527,6 +584,202 @@ SmoothedStart<L> backward(SpillStack& recs, SpillStack& rows, const FilterConfig
   start.hyp = pc->hypothesis;
   start.weight = pc->weight;
   return start;
+}
+
+// The adjoint (modified Bryson-Frazier) form over the same records (docs/smoother.md): lam, Lam about each epoch's
+// posterior, smoothed d = -P^+ lam, P^s = P^+ - P^+ Lam P^+. Backward over an update (W, H~, z; P <- P - W W^T):
+//   lam <- lam - H~^T (W^T lam + z),   Lam <- (I - W H~)^T Lam (I - W H~) + H~^T H~
+// and over a predict: lam <- Phi^T lam, Lam <- Phi^T Lam Phi. No P^- inverse; Qd is not needed. An epoch whose P
+// changed other than by its reported updates (no kAdjoint) is stepped by RTS and converted back (P^+ inverse there).
+// One update of the adjoint recursion with A rows over K columns known at compile time (the common shapes).
+template <int N, int A, int K>
+void adjoint_update_fixed(const double* W_, const int* cols, const double* Ht_, const double* z_,
+                          Eigen::Matrix<double, N, 1>& lam, Eigen::Matrix<double, N, N>& Lam) {
+  const Eigen::Map<const Eigen::Matrix<double, N, A>> W(W_);
+  const Eigen::Map<const Eigen::Matrix<double, A, K>> Ht(Ht_);
+  const Eigen::Map<const Eigen::Matrix<double, A, 1>> z(z_);
+  // Coefficient-based (lazy) products: Eigen's blocked GEMM costs more than it saves at these skinny sizes.
+  const Eigen::Matrix<double, A, 1> g = W.transpose() * lam + z;
+  const Eigen::Matrix<double, N, A> B = Lam.lazyProduct(W);
+  const Eigen::Matrix<double, N, K> E = B.lazyProduct(Ht);
+  Eigen::Matrix<double, A, A> M = W.transpose().lazyProduct(B);
+  M.diagonal().array() += 1.0;
+  const Eigen::Matrix<double, A, K> MH = M.lazyProduct(Ht);
+  const Eigen::Matrix<double, K, K> G = Ht.transpose().lazyProduct(MH);
+  for (int j = 0; j < K; ++j) Lam.col(cols[j]) -= E.col(j);
+  for (int j = 0; j < K; ++j) Lam.row(cols[j]) -= E.col(j).transpose();
+  for (int j = 0; j < K; ++j)
+    for (int i = 0; i < K; ++i) Lam(cols[i], cols[j]) += 0.5 * (G(i, j) + G(j, i));
+  const Eigen::Matrix<double, K, 1> hg = Ht.transpose() * g;
+  for (int j = 0; j < K; ++j) lam(cols[j]) -= hg(j);
+}
+
+// The same for any shape (A, K at run time).
+template <int N>
+void adjoint_update_any(int A, int K, const double* W_, const int* cols, const double* Ht_, const double* z_,
+                        Eigen::Matrix<double, N, 1>& lam, Eigen::Matrix<double, N, N>& Lam) {
+  const Eigen::Map<const Eigen::MatrixXd> W(W_, N, A);
+  const Eigen::Map<const Eigen::MatrixXd> Ht(Ht_, A, K);
+  const Eigen::Map<const Eigen::VectorXd> z(z_, A);
+  const Eigen::VectorXd g = W.transpose() * lam + z;
+  const Eigen::MatrixXd B = Lam * W;
+  const Eigen::MatrixXd E = B * Ht;
+  Eigen::MatrixXd M = W.transpose() * B;
+  M.diagonal().array() += 1.0;
+  const Eigen::MatrixXd G = Ht.transpose() * M * Ht;
+  for (int j = 0; j < K; ++j) Lam.col(cols[j]) -= E.col(j);
+  for (int j = 0; j < K; ++j) Lam.row(cols[j]) -= E.col(j).transpose();
+  for (int j = 0; j < K; ++j)
+    for (int i = 0; i < K; ++i) Lam(cols[i], cols[j]) += 0.5 * (G(i, j) + G(j, i));
+  const Eigen::VectorXd hg = Ht.transpose() * g;
+  for (int j = 0; j < K; ++j) lam(cols[j]) -= hg(j);
+}
+
+// Steps back over one recorded update ([A, K, cols, W, H~, z], advancing p past it):
+//   lam <- lam - H~^T (W^T lam + z)
+//   Lam <- (I - W H~)^T Lam (I - W H~) + H~^T H~ = Lam - E - E^T + H~^T (W^T Lam W + I) H~,  E = Lam W H~
+// (E has non-zero columns only at cols, so the update touches those rows and columns).
+template <class L>
+void adjoint_update(const double*& p, Eigen::Matrix<double, L::N, 1>& lam, Eigen::Matrix<double, L::N, L::N>& Lam) {
+  constexpr int N = L::N;
+  const int A = static_cast<int>(p[0]), K = static_cast<int>(p[1]);
+  int cols[N];
+  for (int j = 0; j < K; ++j) cols[j] = static_cast<int>(p[2 + j]);
+  const double* W = p + 2 + K;
+  const double* Ht = W + N * A;
+  const double* z = Ht + A * K;
+  p = z + A;
+  if (A == 3 && K == 9) adjoint_update_fixed<N, 3, 9>(W, cols, Ht, z, lam, Lam);
+  else if (A == 3 && K == 3) adjoint_update_fixed<N, 3, 3>(W, cols, Ht, z, lam, Lam);
+  else if (A == 2 && K == 9) adjoint_update_fixed<N, 2, 9>(W, cols, Ht, z, lam, Lam);
+  else if (A == 1 && K == 3) adjoint_update_fixed<N, 1, 3>(W, cols, Ht, z, lam, Lam);
+  else if (A == 1 && K == 6) adjoint_update_fixed<N, 1, 6>(W, cols, Ht, z, lam, Lam);
+  else if (A == 1 && K == 9) adjoint_update_fixed<N, 1, 9>(W, cols, Ht, z, lam, Lam);
+  else adjoint_update_any<N>(A, K, W, cols, Ht, z, lam, Lam);
+}
+
+template <class L>
+void adjoint_predict(const EpochRecord<L>& r, Eigen::Matrix<double, L::N, 1>& lam,
+                     Eigen::Matrix<double, L::N, L::N>& Lam) {
+  constexpr int N = L::N;
+  using MatN = Eigen::Matrix<double, N, N>;
+  if (r.flags & kDensePhi) {
+    lam = (r.Phi.transpose() * lam).eval();
+    const MatN Y = Lam * r.Phi;
+    Lam.noalias() = r.Phi.transpose() * Y;
+  } else {
+    // Phi's rows 0..8 are full (over the columns r, v, psi, ba, bg), the others diagonal.
+    const auto top = r.Phi.template topRows<9>();
+    Eigen::Matrix<double, N, 1> l2 = top.transpose() * lam.template head<9>();
+    for (int j = 9; j < N; ++j) l2(j) += r.Phi(j, j) * lam(j);
+    lam = l2;
+    MatN Y = Lam.template leftCols<9>().lazyProduct(top);  // Lam Phi
+    for (int j = 9; j < N; ++j) Y.col(j) += r.Phi(j, j) * Lam.col(j);
+    Lam = top.transpose().lazyProduct(Y.template topRows<9>());  // Phi^T (Lam Phi)
+    for (int j = 9; j < N; ++j) Lam.row(j) += r.Phi(j, j) * Y.row(j);
+  }
+  Lam = (0.5 * (Lam + Lam.transpose())).eval();
+}
+
+template <class L>
+SmoothedStart<L> backward_adjoint(SpillStack& recs, SpillStack& rows, const FilterConfig& cfg,
+                                  const SmoothOptions& so, long& nrows, long& nrts) {
+  constexpr int N = L::N;
+  using VecN = Eigen::Matrix<double, N, 1>;
+  using MatN = Eigen::Matrix<double, N, N>;
+  std::vector<double> buf, row;
+  EpochRecord<L> ra, rb;
+  EpochRecord<L>* pc = &ra;
+  EpochRecord<L>* pp = &rb;
+  SmoothedStart<L> start;
+  if (!recs.pop(buf)) return start;
+  unpack(buf, *pc);
+  VecN lam = VecN::Zero();
+  MatN Lam = MatN::Zero();
+  Nominal xs;
+  MatN Ps;
+  VecN d;
+  std::vector<const double*> starts;
+  const double max_var = so.adjoint_max_sd * so.adjoint_max_sd;
+  auto converged = [&](const MatN& P) {
+    for (int i = 0; i < 3; ++i) {
+      if (!(P(L::PSI + i, L::PSI + i) <= max_var)) return false;
+      if constexpr (L::has_mount)
+        if (!(P(L::MNT + i, L::MNT + i) <= max_var)) return false;
+    }
+    return true;
+  };
+  // The smoothed state at r's posterior from the adjoints.
+  auto smoothed = [&](const EpochRecord<L>& r) {
+    d.noalias() = -(r.P_post * lam);
+    MatN PL;
+    PL.noalias() = r.P_post * Lam;
+    Ps = r.P_post;
+    Ps.noalias() -= PL * r.P_post;
+    Ps = (0.5 * (Ps + Ps.transpose())).eval();
+    xs = boxplus<L>(r.post, d);
+  };
+  auto emit = [&](const EpochRecord<L>& r) {
+    if (!(r.flags & kOutput)) return;
+    smoothed(r);
+    push_row<L>(rows, cfg, r.t, r.flags, r.hypothesis, r.weight, xs, Ps, r.imu, row);
+    ++nrows;
+  };
+  emit(*pc);
+  while (recs.pop(buf)) {
+    unpack(buf, *pp);
+    const EpochRecord<L>& cur = *pc;
+    const EpochRecord<L>& prev = *pp;
+    if (!(cur.flags & kPredict)) {
+      lam.setZero();  // restart at the filter (see backward_rts)
+      Lam.setZero();
+    } else if ((cur.flags & kAdjoint) && converged(cur.P_post)) {
+      // The updates newest first: find each one's start, then step back over them.
+      starts.clear();
+      const double* p = cur.updates.data();
+      for (int u = 0; u < cur.n_updates; ++u) {
+        const int A = static_cast<int>(p[0]), K = static_cast<int>(p[1]);
+        starts.push_back(p);
+        p += 2 + K + N * A + A * K + A;
+      }
+      for (auto it = starts.rbegin(); it != starts.rend(); ++it) {
+        const double* q = *it;
+        adjoint_update<L>(q, lam, Lam);
+      }
+      adjoint_predict<L>(cur, lam, Lam);
+    } else {
+      // RTS over this epoch, then back to adjoints about prev's posterior: lam = -P^-1 d, Lam = P^-1 (P - Ps) P^-1.
+      ++nrts;
+      smoothed(cur);
+      VecN d_prev;
+      MatN Ps_prev;
+      rts_back<L>(cur, prev, xs, d, Ps, so, d_prev, Ps_prev);
+      MatN Pinv = MatN::Identity();
+      if (!spd_solve_in_place<N>(prev.P_post, Pinv)) Pinv = prev.P_post.ldlt().solve(MatN::Identity()).eval();
+      lam = -(Pinv * d_prev);
+      const MatN T = Pinv * (prev.P_post - Ps_prev);
+      Lam.noalias() = T * Pinv;
+      Lam = (0.5 * (Lam + Lam.transpose())).eval();
+    }
+    emit(prev);
+    std::swap(pc, pp);
+  }
+  smoothed(*pc);
+  start.valid = true;
+  start.t = pc->t;
+  start.imu = pc->imu;
+  start.x = xs;
+  start.P = Ps;
+  start.hyp = pc->hypothesis;
+  start.weight = pc->weight;
+  return start;
+}
+
+template <class L>
+SmoothedStart<L> backward(SpillStack& recs, SpillStack& rows, const FilterConfig& cfg, const SmoothOptions& so,
+                          SmoothStats& st) {
+  return so.form == SmootherForm::Adjoint ? backward_adjoint<L>(recs, rows, cfg, so, st.rows, st.rts_epochs)
+                                          : backward_rts<L>(recs, rows, cfg, so, st.rows);
 }
 
 // Rows before the filter's initialization (newest first from `pre`): the smoothed state at the first recorded
@@ -702,9 +955,9 @@ RunResult run_smoothed(const ImuReaderFactory& imu, const GnssSeries& gnss, cons
   const auto t2 = Clock::now();
   const double c2 = cpu_now();
   if (rc.filter == FilterKind::Aligned) {
-    backfill<AlignedLayout>(pre, rows, rc, so, backward<AlignedLayout>(recs, rows, rc, so, st.rows), st.rows);
+    backfill<AlignedLayout>(pre, rows, rc, so, backward<AlignedLayout>(recs, rows, rc, so, st), st.rows);
   } else {
-    backfill<StandardLayout>(pre, rows, rc, so, backward<StandardLayout>(recs, rows, rc, so, st.rows), st.rows);
+    backfill<StandardLayout>(pre, rows, rc, so, backward<StandardLayout>(recs, rows, rc, so, st), st.rows);
   }
   st.backward_s = since(t2);
   st.backward_cpu_s = cpu_now() - c2;

@@ -520,6 +520,7 @@ TEST(Smoother, ResetChoiceIsSecondOrder) {
   sc.duration_s = 300.0;
   const sim::SimOutput sim = sim::simulate(sc, 11);
   SmoothOptions a, b;
+  a.form = b.form = SmootherForm::Rts;  // the reset choice is the RTS form's (the adjoint form works without one)
   b.reset = SmootherReset::Identity;
   const RunResult ra = run_smoothed(sim.imu, sim.gnss, default_config(), {}, nullptr, a);
   const RunResult rb = run_smoothed(sim.imu, sim.gnss, default_config(), {}, nullptr, b);
@@ -542,6 +543,69 @@ TEST(Smoother, ResetChoiceIsSecondOrder) {
   EXPECT_LT(dx, 1e-12);   // the mean: identical
   EXPECT_GT(rmax, 0.0);   // the option does something
   EXPECT_LT(rmax, 0.05);  // and only to second order
+}
+
+// The adjoint (modified Bryson-Frazier) form against RTS, both with the forward filter's own identity reset: the
+// same smoothed states and SDs, on a clean drive and on one where GNSS jumps 60 m for good at 200 s, so the filter
+// re-accepts it by widening P (gnss.reaccept_after): that epoch's P changed outside the reported updates and must
+// be stepped by RTS. If the recorder's check missed it (mutation tried: the adjoint recursion stepping it) the two
+// forms part by 63 m there. Both layouts.
+TEST(Smoother, AdjointFormEqualsRts) {
+  sim::Scenario sc = sim::default_scenario();
+  sc.duration_s = 300.0;
+  const sim::SimOutput sim = sim::simulate(sc, 21);
+  GnssSeries jumped = sim.gnss;
+  for (GnssFix& f : jumped.fixes)
+    if (f.time >= 200.0) {
+      f.lat += 60.0 / 6378137.0;  // ~60 m north
+    }
+  for (FilterKind kind : {FilterKind::Aligned, FilterKind::Standard}) {
+    long rts_clean = 0;
+    for (int jump = 0; jump < 2; ++jump) {
+      FilterConfig cfg = default_config();
+      cfg.filter = kind;
+      SmoothOptions adj, rts;
+      rts.form = SmootherForm::Rts;
+      adj.reset = rts.reset = SmootherReset::Identity;  // the adjoint recursion's own (the RTS-stepped epochs use it)
+      SmoothStats sa, sr;
+      const GnssSeries& g = jump ? jumped : sim.gnss;
+      const RunResult ra = run_smoothed(sim.imu, g, cfg, {}, nullptr, adj, &sa);
+      const RunResult rr = run_smoothed(sim.imu, g, cfg, {}, nullptr, rts, &sr);
+      ASSERT_EQ(ra.epochs.size(), rr.epochs.size());
+      double dpos = 0, datt = 0, dsd = 0;
+      long n = 0;
+      for (std::size_t i = 0; i < ra.epochs.size(); ++i) {
+        const NavEpoch &a = ra.epochs[i], &b = rr.epochs[i];
+        if (a.status == NavStatus::Uninitialized) continue;
+        ASSERT_EQ(a.time, b.time);
+        dpos = std::max(dpos, earth::ned_offset(earth::Geodetic{a.x.nav.lat, a.x.nav.lon, a.x.nav.h},
+                                         earth::Geodetic{b.x.nav.lat, b.x.nav.lon, b.x.nav.h})
+                                  .norm());
+        datt = std::max(datt, Log(a.x.nav.C_t_s * b.x.nav.C_t_s.transpose()).norm());
+        if (kind == FilterKind::Aligned)
+          datt = std::max(datt, Log(a.x.C_b_s * b.x.C_b_s.transpose()).norm());
+        for (const auto& [u, v] : {std::pair{a.pos_sd, b.pos_sd}, {a.vel_sd, b.vel_sd}, {a.phone_sd, b.phone_sd},
+                                   {a.bg_sd, b.bg_sd}, {a.vehicle_sd, b.vehicle_sd}})
+          for (int k = 0; k < 3; ++k)
+            if (std::isfinite(u(k))) dsd = std::max(dsd, std::abs(u(k) / v(k) - 1.0));
+        ++n;
+      }
+      std::printf("%s, %s: adjoint vs RTS over %ld rows (%ld epochs stepped by RTS): position %.1e m, attitude "
+                  "%.1e rad, SD relative %.1e at most\n",
+                  kind == FilterKind::Aligned ? "aligned" : "standard", jump ? "GNSS jump (re-accepted)" : "clean", n,
+                  sa.rts_epochs, dpos, datt, dsd);
+      EXPECT_GT(n, 1000);
+      // RTS steps the converging start (adjoint_max_sd) and, with the jump, the re-accepting epoch(s) too.
+      EXPECT_GT(sa.rts_epochs, 0);
+      EXPECT_LT(sa.rts_epochs, sa.records / 2);
+      if (jump) EXPECT_GT(sa.rts_epochs, rts_clean);
+      else rts_clean = sa.rts_epochs;
+      // What is left is the adjoint form's linearity (second order in the corrections) and rounding.
+      EXPECT_LT(dpos, 0.03);
+      EXPECT_LT(datt, 5e-4);
+      EXPECT_LT(dsd, 1e-3);
+    }
+  }
 }
 
 // ---- CLI ----------------------------------------------------------------------------------------------------------

@@ -27,6 +27,19 @@ struct UpdateResult {
   double log_likelihood = 0.0;  // log N(r; 0, S)
 };
 
+/// Receives every update update() / update_two() applies, in the whitened form the fast path computes: with
+/// S = Lc Lc^T (Cholesky), z = Lc^-1 r, H~ = Lc^-1 H and W = P H~^T (P before this update),
+///   dx = W z,   P <- P - W W^T.
+/// A backward smoother needs exactly these (docs/smoother.md, the adjoint form). `A` is the number of rows applied
+/// (update_two may drop the second measurement's); W is N x A, H~ is A x K over the error-state columns `cols`,
+/// both column-major. The dense reference path (update_dense) does not report: a consumer must notice that P
+/// changed without a report (the smoother checks P's diagonal against the reported W).
+template <int N>
+struct UpdateObserver {
+  virtual ~UpdateObserver() = default;
+  virtual void on_update(int A, const double* W, int K, const int* cols, const double* Ht, const double* z) = 0;
+};
+
 template <int N>
 class ErrorStateEkf {
  public:
@@ -34,6 +47,8 @@ class ErrorStateEkf {
   using MatN = Eigen::Matrix<double, N, N>;
 
   MatN P = MatN::Identity();
+  /// Told of every applied fast-path update when set (nullptr: nothing is computed for it).
+  UpdateObserver<N>* observer = nullptr;
   /// UpdateResult::log_likelihood is computed only when set (a log per update; only a hypothesis bank needs it).
   bool compute_likelihood = true;
 
@@ -70,14 +85,25 @@ class ErrorStateEkf {
   }
 
  private:
-  template <int M, int A>
-  void apply_rows(const Eigen::Matrix<double, N, M>& U, const double (&Lc)[M][M], const double (&z)[M], VecN& dx) {
+  template <int M, int A, int K>
+  void apply_rows(const Eigen::Matrix<double, N, M>& U, const double (&Lc)[M][M], const double (&z)[M],
+                  const Eigen::Matrix<double, M, K>& H, const std::array<int, K>& cols, VecN& dx) {
     // W = U Lc^-T (so that K = U S^-1 = W Lc^-1): W(:, a) = (U(:, a) - sum_c<a W(:, c) Lc(a, c)) / Lc(a, a).
     Eigen::Matrix<double, N, A> W;
     for (int a = 0; a < A; ++a) {
       VecN w = U.col(a);
       for (int c = 0; c < a; ++c) w.noalias() -= W.col(c) * Lc[a][c];
       W.col(a) = w * (1.0 / Lc[a][a]);
+    }
+    if (observer) {
+      // H~ = Lc^-1 H, its first A rows (Lc is lower triangular, so they depend on H's first A rows only).
+      Eigen::Matrix<double, A, K> Ht;
+      for (int a = 0; a < A; ++a) {
+        Eigen::Matrix<double, 1, K> h = H.row(a);
+        for (int c = 0; c < a; ++c) h -= Lc[a][c] * Ht.row(c);
+        Ht.row(a) = h * (1.0 / Lc[a][a]);
+      }
+      observer->on_update(A, W.data(), K, cols.data(), Ht.data(), z);
     }
     // dx = K r = W z;  P <- P - K S K^T = P - W W^T (the applied columns of W).
     dx.noalias() = W.col(0) * z[0];
@@ -98,11 +124,11 @@ class ErrorStateEkf {
     }
   }
   /// apply_rows<M, A> for the runtime A = Ma < M.
-  template <int M, int A = M - 1>
+  template <int M, int K, int A = M - 1>
   void dispatch_rows(int Ma, const Eigen::Matrix<double, N, M>& U, const double (&Lc)[M][M], const double (&z)[M],
-                     VecN& dx) {
-    if (Ma == A) apply_rows<M, A>(U, Lc, z, dx);
-    else if constexpr (A > 1) dispatch_rows<M, A - 1>(Ma, U, Lc, z, dx);
+                     const Eigen::Matrix<double, M, K>& H, const std::array<int, K>& cols, VecN& dx) {
+    if (Ma == A) apply_rows<M, A, K>(U, Lc, z, H, cols, dx);
+    else if constexpr (A > 1) dispatch_rows<M, K, A - 1>(Ma, U, Lc, z, H, cols, dx);
   }
 
   template <int M, int K>
@@ -160,8 +186,8 @@ class ErrorStateEkf {
     if (gate1 > 0.0 && nis[0] > gate1) return 0;
     const int Ma = (M1 < M && gate2 > 0.0 && nis[1] > gate2) ? M1 : M;  // rows applied
     // The tail with the number of applied rows known at compile time (unrolled, vectorized loops).
-    if (Ma == M) apply_rows<M, M>(U, Lc, z, dx);
-    else if constexpr (M > 1) dispatch_rows<M>(Ma, U, Lc, z, dx);
+    if (Ma == M) apply_rows<M, M, K>(U, Lc, z, H, cols, dx);
+    else if constexpr (M > 1) dispatch_rows<M, K>(Ma, U, Lc, z, H, cols, dx);
     res1.applied = true;
     res2.applied = Ma == M && M1 < M;
     return Ma;

@@ -46,7 +46,7 @@ inline const char* model_name(Model m) {
 /// Receives what a backward (smoothing) pass needs, when attached to a filter. Calls are made only when a
 /// recorder is attached, so the forward filter pays nothing otherwise.
 template <int N>
-struct StepRecorder {
+struct StepRecorder : UpdateObserver<N> {
   using MatN = Eigen::Matrix<double, N, N>;
   virtual ~StepRecorder() = default;
   /// After the covariance predict over one IMU interval ending at t1: the predicted nominal and covariance at
@@ -55,6 +55,8 @@ struct StepRecorder {
   /// At the end of an epoch (after every update at t): the posterior nominal and covariance. May come twice for one
   /// epoch (a late GNSS fix applied after the epoch was emitted): the last call is what the next predict starts from.
   virtual void on_epoch_end(double t, const Nominal& post, const MatN& P_post) = 0;
+  /// Each applied update between on_predict and the next one (UpdateObserver, ekf.hpp); ignored by default.
+  void on_update(int, const double*, int, const int*, const double*, const double*) override {}
 };
 
 template <class L>
@@ -163,6 +165,7 @@ class Filter {
     std::array<int, 3 * B> cols{};
     if (!block_columns(m, cols)) return res;  // the model touches a block this layout does not have
     VecN dx;
+    ekf.observer = recorder;  // the smoother's recorder sees each applied update (ekf.hpp, UpdateObserver)
     if (dense_reference) res = ekf.template update_dense<M, 3 * B>(m.r, m.H, cols, m.R, gate, dx);
     else res = ekf.template update<M, 3 * B>(m.r, m.H, cols, m.R, gate, dx);
     if (res.applied) retract(dx);
@@ -234,6 +237,7 @@ class Filter {
     R.template bottomRightCorner<M2, M2>() = m2.R;
     VecN dx;
     UpdateResult r1, r2;
+    ekf.observer = recorder;
     const int rows = dense_reference ? ekf.template update_two_dense<M, K>(r, H, cols, R, M1, gate1, gate2, dx, r1, r2)
                                      : ekf.template update_two<M, K>(r, H, cols, R, M1, gate1, gate2, dx, r1, r2);
     if (rows == 0) {  // the first gated out (or S not positive definite): the second alone, as sequentially

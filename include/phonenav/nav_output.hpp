@@ -8,6 +8,7 @@
 #include "phonenav/io/csv.hpp"
 #include "phonenav/navigator.hpp"
 #include "phonenav/run.hpp"
+#include "phonenav/smoother.hpp"
 
 namespace phonenav {
 
@@ -32,6 +33,9 @@ class NavCsvWriter {
 
 /// summary.json content (mount, bank, convergence, counters). `last` is the final epoch.
 nlohmann::json summary_json(const NavSummary& s, const NavEpoch& last, const FilterConfig& cfg);
+
+/// summary.json "smoother" section of a smoothed run (docs/smoother.md): method, passes, records, memory, times.
+nlohmann::json smoother_json(const SmoothStats& st, const SmoothOptions& so);
 
 /// Adds run_filter's input checks (input_check.hpp) to a summary: imu/gnss "longest_gap_s" and "longest_gap_start",
 /// the mean |acc| and RMS |gyro|, "warnings" (appended), and the checks' problems (a suspected unit), which set

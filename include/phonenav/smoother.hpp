@@ -38,13 +38,26 @@
 
 namespace phonenav {
 
-/// How the smoothed covariance is carried from an epoch's posterior coordinates to its prior's.
+/// How the smoothed covariance is carried from an epoch's posterior coordinates to its prior's (the RTS form; the
+/// adjoint form works in the forward filter's own coordinates, i.e. Identity, except at epochs it steps by RTS).
 enum class SmootherReset {
   FirstOrder,  // J = I - 1/2 skew(D) on the attitude blocks (default; tests/test_smoother.cpp checks it)
   Identity,    // J = I (the forward filter's own choice for P after a correction)
 };
 
+/// How the backward pass is computed (docs/smoother.md). Both give the same smoothed states and covariances (to
+/// rounding, and the second-order reset term below); Adjoint is about twice as fast.
+enum class SmootherForm {
+  Adjoint,  // modified Bryson-Frazier: adjoint recursion over the recorded updates, no P^- inverse (default)
+  Rts,      // Rauch-Tung-Striebel: one P^- solve per epoch
+};
+
 struct SmoothOptions {
+  SmootherForm form = SmootherForm::Adjoint;
+  /// The adjoint form is linear in the forward pass's error coordinates; while the filter is still converging its
+  /// corrections are degrees and RTS, which re-expresses the smoothed state exactly at every epoch, is measurably
+  /// better. Epochs whose forward attitude or mount SD (largest diagonal) exceeds this are stepped by RTS (rad).
+  double adjoint_max_sd = 1.0 * 0.017453292519943295;
   std::size_t memory_budget_bytes = std::size_t{160} << 20;  // epoch records kept in RAM before spilling
   std::size_t row_budget_bytes = std::size_t{48} << 20;      // smoothed rows kept in RAM before spilling
   std::string spill_dir;  // where the temporary files go ("" : the system's, TMPDIR)
@@ -59,6 +72,7 @@ struct SmoothStats {
   int hypothesis = -1;             // the recorded hypothesis (the bank's winner), -1 without a bank
   long records = 0;                // recorded epochs (from initialization to the end)
   long rows = 0;                   // smoothed rows written
+  long rts_epochs = 0;             // adjoint form: epochs whose P changed outside the reported updates, stepped by RTS
   double record_bytes = 0;         // bytes recorded (all epochs)
   double spilled_bytes = 0;        // of which written to the temporary file
   double peak_memory_bytes = 0;    // peak RAM of both stacks

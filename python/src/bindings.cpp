@@ -360,9 +360,7 @@ py::tuple run_impl(const py::list& imu_cols, const py::list& gnss_cols, const st
     add_input_check(summary, res);  // as `phonenav run` (gaps, unit checks, warnings)
     summary["smoothed"] = smooth;
     if (smooth)
-      summary["smoother"] = {{"method", "rts"},          {"forward_passes", sst.forward_passes},
-                             {"hypothesis", sst.hypothesis}, {"records", sst.records},
-                             {"rows", sst.rows},            {"spilled_mb", sst.spilled_bytes / 1048576.0}};
+      summary["smoother"] = smoother_json(sst, SmoothOptions{});
   }
   const std::size_t n = codes.size();
   auto nav = farray(n, ncol);
