@@ -994,7 +994,8 @@ class Engine {
 
   void emit() {
     if (!cb_ || !selected()) return;
-    derive_now();
+    if (sel_.derive) derive_now();
+    else epoch_.imu = last_;  // otherwise set by the derived outputs
     cb_(epoch_);
   }
 

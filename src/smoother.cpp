@@ -709,7 +709,7 @@ SmoothedStart<L> backward_adjoint(SpillStack& recs, SpillStack& rows, const Filt
     }
     return true;
   };
-  // The smoothed state at r's posterior from the adjoints.
+  // The smoothed state at r's posterior from the adjoints: d = -P lam, Ps = P - P Lam P.
   auto smoothed = [&](const EpochRecord<L>& r) {
     d.noalias() = -(r.P_post * lam);
     MatN PL;
@@ -719,9 +719,22 @@ SmoothedStart<L> backward_adjoint(SpillStack& recs, SpillStack& rows, const Filt
     Ps = (0.5 * (Ps + Ps.transpose())).eval();
     xs = boxplus<L>(r.post, d);
   };
+  // For a row only what derive_epoch_outputs reads (navigator.cpp): the diagonal of the position and velocity
+  // blocks and the whole block from the attitude on (attitude, mount, biases: indices PSI..N-1, contiguous), a
+  // third of the products of the whole Ps. The other entries are left at NaN. AdjointFormEqualsRts compares every
+  // SD column of the rows against RTS's, which forms the whole Ps.
   auto emit = [&](const EpochRecord<L>& r) {
     if (!(r.flags & kOutput)) return;
-    smoothed(r);
+    constexpr int T = N - L::PSI;
+    d.noalias() = -(r.P_post * lam);
+    xs = boxplus<L>(r.post, d);
+    MatN Q;
+    Q.noalias() = Lam * r.P_post;
+    Ps.setConstant(kNaN);
+    for (int i = 0; i < L::PSI; ++i) Ps(i, i) = r.P_post(i, i) - r.P_post.col(i).dot(Q.col(i));
+    Eigen::Matrix<double, T, T> S = r.P_post.template bottomRightCorner<T, T>();
+    S.noalias() -= r.P_post.template rightCols<T>().transpose() * Q.template rightCols<T>();
+    Ps.template bottomRightCorner<T, T>() = 0.5 * (S + S.transpose());
     push_row<L>(rows, cfg, r.t, r.flags, r.hypothesis, r.weight, xs, Ps, r.imu, row);
     ++nrows;
   };
@@ -892,7 +905,7 @@ NavSummary recorded_pass(const ImuReaderFactory& imu, const GnssSeries& gnss, co
       return;
     }
     rec.meta(e, out);
-  });
+  }, Navigator::EpochSelect{0.0, true, /*derive=*/false});  // the rows come from the backward pass
   drive(imu, gnss, opt, nav, &pushing);
   rec.flush();
   nav.set_recorder(static_cast<StepRecorder<L::N>*>(nullptr));

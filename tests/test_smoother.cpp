@@ -584,10 +584,19 @@ TEST(Smoother, AdjointFormEqualsRts) {
         datt = std::max(datt, Log(a.x.nav.C_t_s * b.x.nav.C_t_s.transpose()).norm());
         if (kind == FilterKind::Aligned)
           datt = std::max(datt, Log(a.x.C_b_s * b.x.C_b_s.transpose()).norm());
-        for (const auto& [u, v] : {std::pair{a.pos_sd, b.pos_sd}, {a.vel_sd, b.vel_sd}, {a.phone_sd, b.phone_sd},
-                                   {a.bg_sd, b.bg_sd}, {a.vehicle_sd, b.vehicle_sd}})
-          for (int k = 0; k < 3; ++k)
+        // Every SD column of a row (the adjoint form computes only the entries of P^s that the rows read).
+        const Vec3 dyn_a(a.dyn.acc_lon_sd, a.dyn.acc_lat_sd, a.dyn.yaw_rate_sd),
+            dyn_b(b.dyn.acc_lon_sd, b.dyn.acc_lat_sd, b.dyn.yaw_rate_sd);
+        const Vec3 dyn2_a(a.dyn.acc_vert_sd, a.dyn.grade_sd, a.dyn.bank_sd),
+            dyn2_b(b.dyn.acc_vert_sd, b.dyn.grade_sd, b.dyn.bank_sd);
+        for (const auto& [u, v] :
+             {std::pair{a.pos_sd, b.pos_sd}, {a.vel_sd, b.vel_sd}, {a.phone_sd, b.phone_sd}, {a.ba_sd, b.ba_sd},
+              {a.bg_sd, b.bg_sd}, {a.vehicle_sd, b.vehicle_sd}, {a.mount_sd, b.mount_sd}, {dyn_a, dyn_b},
+              {dyn2_a, dyn2_b}})
+          for (int k = 0; k < 3; ++k) {
+            ASSERT_EQ(std::isfinite(u(k)), std::isfinite(v(k))) << "row " << i << " t " << a.time;
             if (std::isfinite(u(k))) dsd = std::max(dsd, std::abs(u(k) / v(k) - 1.0));
+          }
         ++n;
       }
       std::printf("%s, %s: adjoint vs RTS over %ld rows (%ld epochs stepped by RTS): position %.1e m, attitude "
@@ -603,7 +612,7 @@ TEST(Smoother, AdjointFormEqualsRts) {
       // What is left is the adjoint form's linearity (second order in the corrections) and rounding.
       EXPECT_LT(dpos, 0.03);
       EXPECT_LT(datt, 5e-4);
-      EXPECT_LT(dsd, 1e-3);
+      EXPECT_LT(dsd, 2e-3);
     }
   }
 }

@@ -116,6 +116,9 @@ struct NavSummary {
 struct NavEpochSelect {
   double period_s = 0.0;           // > 0: the first epoch at or after each multiple of the period (decimation)
   bool keep_uninitialized = true;  // false: no Uninitialized epochs
+  /// false: the callback's epoch has only time, status, flags, the IMU sample and the hypothesis; the state, SDs,
+  /// angles and dynamics are stale (the smoother's recorded pass, which derives its own rows from the smoothed state).
+  bool derive = true;
 };
 
 class Navigator {
