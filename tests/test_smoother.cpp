@@ -1,5 +1,6 @@
-// The whole-trip RTS smoother (issue 9, include/phonenav/smoother.hpp, docs/smoother.md): the RTS step against the
-// batch least-squares answer of a linear-Gaussian toy, the reset Jacobian against finite differences, and seeded
+// The whole-trip smoother (issue 9, include/phonenav/smoother.hpp, docs/smoother.md): the RTS step against the
+// batch least-squares answer of a linear-Gaussian toy, the reset Jacobian against finite differences, the adjoint
+// form against RTS (AdjointFormEqualsRts), and seeded
 // simulated drives (smoothed whole-trip RMSE vs the forward filter after convergence, NEES band, outage bridge),
 // the paper's realizations (whole run), the memory bound of the spill store and the CLI flag.
 #include <gtest/gtest.h>

@@ -1,5 +1,7 @@
-// Whole-trip smoothing (issue 9): a Rauch-Tung-Striebel backward pass over the error-state filter's own forward
-// pass, for the aligned (18-state) and the standard (15-state) filter. Design, equations and storage:
+// Whole-trip smoothing (issue 9): a backward pass over the error-state filter's own forward pass, for the aligned
+// (18-state) and the standard (15-state) filter: by default the adjoint (modified Bryson-Frazier) form over the
+// updates the EKF reports (ekf.hpp, UpdateObserver), with the Rauch-Tung-Striebel step below where the adjoint form
+// would be worse or could not follow P; SmootherForm::Rts is RTS throughout. Design, equations and storage:
 // docs/smoother.md.
 //
 // Forward (filter, recorded; docs/conventions.md error state, truth = estimate (+) dx):
@@ -11,6 +13,11 @@
 //             I except I - 1/2 skew(D) on the attitude and mount blocks, D = x^+_k (-) x^-_k; docs/smoother.md)
 //   C_{k-1} = P^+_{k-1} Phi_{k-1}^T (P^-_k)^-1
 //   d_{k-1} = C_{k-1} e_k,   P^s_{k-1} = P^+_{k-1} + C_{k-1} (Pe_k - P^-_k) C_{k-1}^T
+// Adjoint form (lam, Lam about each posterior; W = P H~^T, H~ = Lc^-1 H, z = Lc^-1 r of each update):
+//   over an update  lam <- lam - H~^T (W^T lam + z),  Lam <- (I - W H~)^T Lam (I - W H~) + H~^T H~
+//   over a predict  lam <- Phi^T lam,  Lam <- Phi^T Lam Phi;    rows: d = -P^+ lam,  P^s = P^+ - P^+ Lam P^+
+// and the RTS step at epochs whose P changed outside the reported updates or whose attitude/mount SD exceeds
+// SmoothOptions::adjoint_max_sd (the converging start, where the linear adjoint form loses accuracy).
 // Output rows: x^s_k = x^+_k (+) d_k with P^s_k, through the navigator's own derived outputs
 // (derive_epoch_outputs, navigator.hpp), so a smoothed nav.csv has exactly the forward nav.csv's columns.
 //
