@@ -591,14 +591,17 @@ SmoothedStart<L> backward_rts(SpillStack& recs, SpillStack& rows, const FilterCo
 //   lam <- lam - H~^T (W^T lam + z),   Lam <- (I - W H~)^T Lam (I - W H~) + H~^T H~
 // and over a predict: lam <- Phi^T lam, Lam <- Phi^T Lam Phi. No P^- inverse; Qd is not needed. An epoch whose P
 // changed other than by its reported updates (no kAdjoint) is stepped by RTS and converted back (P^+ inverse there).
-// One update of the adjoint recursion with A rows over K columns known at compile time (the common shapes).
+
+// One update of the adjoint recursion: A rows over K columns (compile-time for the common shapes, Eigen::Dynamic
+// otherwise; a, k are the run-time sizes). With E = Lam W H~ (non-zero only in the columns cols),
+//   Lam <- Lam - E - E^T + H~^T (W^T Lam W + I) H~,   lam <- lam - H~^T (W^T lam + z).
+// Coefficient-based (lazy) products: Eigen's blocked GEMM costs more than it saves at these skinny sizes.
 template <int N, int A, int K>
-void adjoint_update_fixed(const double* W_, const int* cols, const double* Ht_, const double* z_,
+void adjoint_update_shape(int a, int k, const double* W_, const int* cols, const double* Ht_, const double* z_,
                           Eigen::Matrix<double, N, 1>& lam, Eigen::Matrix<double, N, N>& Lam) {
-  const Eigen::Map<const Eigen::Matrix<double, N, A>> W(W_);
-  const Eigen::Map<const Eigen::Matrix<double, A, K>> Ht(Ht_);
-  const Eigen::Map<const Eigen::Matrix<double, A, 1>> z(z_);
-  // Coefficient-based (lazy) products: Eigen's blocked GEMM costs more than it saves at these skinny sizes.
+  const Eigen::Map<const Eigen::Matrix<double, N, A>> W(W_, N, a);
+  const Eigen::Map<const Eigen::Matrix<double, A, K>> Ht(Ht_, a, k);
+  const Eigen::Map<const Eigen::Matrix<double, A, 1>> z(z_, a);
   const Eigen::Matrix<double, A, 1> g = W.transpose() * lam + z;
   const Eigen::Matrix<double, N, A> B = Lam.lazyProduct(W);
   const Eigen::Matrix<double, N, K> E = B.lazyProduct(Ht);
@@ -606,39 +609,15 @@ void adjoint_update_fixed(const double* W_, const int* cols, const double* Ht_, 
   M.diagonal().array() += 1.0;
   const Eigen::Matrix<double, A, K> MH = M.lazyProduct(Ht);
   const Eigen::Matrix<double, K, K> G = Ht.transpose().lazyProduct(MH);
-  for (int j = 0; j < K; ++j) Lam.col(cols[j]) -= E.col(j);
-  for (int j = 0; j < K; ++j) Lam.row(cols[j]) -= E.col(j).transpose();
-  for (int j = 0; j < K; ++j)
-    for (int i = 0; i < K; ++i) Lam(cols[i], cols[j]) += 0.5 * (G(i, j) + G(j, i));
+  for (int j = 0; j < k; ++j) Lam.col(cols[j]) -= E.col(j);
+  for (int j = 0; j < k; ++j) Lam.row(cols[j]) -= E.col(j).transpose();
+  for (int j = 0; j < k; ++j)
+    for (int i = 0; i < k; ++i) Lam(cols[i], cols[j]) += 0.5 * (G(i, j) + G(j, i));
   const Eigen::Matrix<double, K, 1> hg = Ht.transpose() * g;
-  for (int j = 0; j < K; ++j) lam(cols[j]) -= hg(j);
+  for (int j = 0; j < k; ++j) lam(cols[j]) -= hg(j);
 }
 
-// The same for any shape (A, K at run time).
-template <int N>
-void adjoint_update_any(int A, int K, const double* W_, const int* cols, const double* Ht_, const double* z_,
-                        Eigen::Matrix<double, N, 1>& lam, Eigen::Matrix<double, N, N>& Lam) {
-  const Eigen::Map<const Eigen::MatrixXd> W(W_, N, A);
-  const Eigen::Map<const Eigen::MatrixXd> Ht(Ht_, A, K);
-  const Eigen::Map<const Eigen::VectorXd> z(z_, A);
-  const Eigen::VectorXd g = W.transpose() * lam + z;
-  const Eigen::MatrixXd B = Lam * W;
-  const Eigen::MatrixXd E = B * Ht;
-  Eigen::MatrixXd M = W.transpose() * B;
-  M.diagonal().array() += 1.0;
-  const Eigen::MatrixXd G = Ht.transpose() * M * Ht;
-  for (int j = 0; j < K; ++j) Lam.col(cols[j]) -= E.col(j);
-  for (int j = 0; j < K; ++j) Lam.row(cols[j]) -= E.col(j).transpose();
-  for (int j = 0; j < K; ++j)
-    for (int i = 0; i < K; ++i) Lam(cols[i], cols[j]) += 0.5 * (G(i, j) + G(j, i));
-  const Eigen::VectorXd hg = Ht.transpose() * g;
-  for (int j = 0; j < K; ++j) lam(cols[j]) -= hg(j);
-}
-
-// Steps back over one recorded update ([A, K, cols, W, H~, z], advancing p past it):
-//   lam <- lam - H~^T (W^T lam + z)
-//   Lam <- (I - W H~)^T Lam (I - W H~) + H~^T H~ = Lam - E - E^T + H~^T (W^T Lam W + I) H~,  E = Lam W H~
-// (E has non-zero columns only at cols, so the update touches those rows and columns).
+// Steps back over one recorded update ([A, K, cols, W, H~, z]), advancing p past it.
 template <class L>
 void adjoint_update(const double*& p, Eigen::Matrix<double, L::N, 1>& lam, Eigen::Matrix<double, L::N, L::N>& Lam) {
   constexpr int N = L::N;
@@ -649,13 +628,12 @@ void adjoint_update(const double*& p, Eigen::Matrix<double, L::N, 1>& lam, Eigen
   const double* Ht = W + N * A;
   const double* z = Ht + A * K;
   p = z + A;
-  if (A == 3 && K == 9) adjoint_update_fixed<N, 3, 9>(W, cols, Ht, z, lam, Lam);
-  else if (A == 3 && K == 3) adjoint_update_fixed<N, 3, 3>(W, cols, Ht, z, lam, Lam);
-  else if (A == 2 && K == 9) adjoint_update_fixed<N, 2, 9>(W, cols, Ht, z, lam, Lam);
-  else if (A == 1 && K == 3) adjoint_update_fixed<N, 1, 3>(W, cols, Ht, z, lam, Lam);
-  else if (A == 1 && K == 6) adjoint_update_fixed<N, 1, 6>(W, cols, Ht, z, lam, Lam);
-  else if (A == 1 && K == 9) adjoint_update_fixed<N, 1, 9>(W, cols, Ht, z, lam, Lam);
-  else adjoint_update_any<N>(A, K, W, cols, Ht, z, lam, Lam);
+  constexpr int X = Eigen::Dynamic;
+  if (A == 3 && K == 9) adjoint_update_shape<N, 3, 9>(A, K, W, cols, Ht, z, lam, Lam);  // NHC + roll (aligned)
+  else if (A == 3 && K == 6) adjoint_update_shape<N, 3, 6>(A, K, W, cols, Ht, z, lam, Lam);  // (standard)
+  else if (A == 3 && K == 3) adjoint_update_shape<N, 3, 3>(A, K, W, cols, Ht, z, lam, Lam);  // GNSS position
+  else if (A == 1) adjoint_update_shape<N, 1, X>(A, K, W, cols, Ht, z, lam, Lam);            // speed, course
+  else adjoint_update_shape<N, X, X>(A, K, W, cols, Ht, z, lam, Lam);
 }
 
 template <class L>
