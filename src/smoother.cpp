@@ -537,32 +537,56 @@ void rts_back(const EpochRecord<L>& cur, const EpochRecord<L>& prev, const Nomin
   rts_step_phip<N>(e, Pe, prev.P_post, PhiP, cur.P_prior, d, Ps_prev);
 }
 
-template <class L>
-SmoothedStart<L> backward_rts(SpillStack& recs, SpillStack& rows, const FilterConfig& cfg, const SmoothOptions& so,
-                              long& nrows) {
-  constexpr int N = L::N;
-  using VecN = Eigen::Matrix<double, N, 1>;
-  using MatN = Eigen::Matrix<double, N, N>;
-  std::vector<double> buf, row;
+// The records newest first, two at a time: step(cur, prev) carries the smoothed state from cur's posterior to
+// prev's, emit(r) writes r's row if one is due, whole(r) gives the smoothed state and whole covariance at r (the
+// first record's: the start of the backfill).
+template <class L, class Step, class Emit, class Whole>
+SmoothedStart<L> walk_back(SpillStack& recs, Step&& step, Emit&& emit, Whole&& whole) {
+  std::vector<double> buf;
   EpochRecord<L> ra, rb;  // the two records in use, swapped by pointer (each is ~13 kB)
   EpochRecord<L>* pc = &ra;
   EpochRecord<L>* pp = &rb;
   SmoothedStart<L> start;
   if (!recs.pop(buf)) return start;
   unpack(buf, *pc);
+  emit(*pc);
+  while (recs.pop(buf)) {
+    unpack(buf, *pp);
+    step(*pc, *pp);
+    emit(*pp);
+    std::swap(pc, pp);
+  }
+  start.valid = true;
+  start.t = pc->t;
+  start.imu = pc->imu;
+  whole(*pc, start.x, start.P);
+  start.hyp = pc->hypothesis;
+  start.weight = pc->weight;
+  return start;
+}
+
+template <class L>
+SmoothedStart<L> backward_rts(SpillStack& recs, SpillStack& rows, const FilterConfig& cfg, const SmoothOptions& so,
+                              long& nrows) {
+  constexpr int N = L::N;
+  using VecN = Eigen::Matrix<double, N, 1>;
+  using MatN = Eigen::Matrix<double, N, N>;
+  std::vector<double> row;
+  bool first = true;
   VecN d = VecN::Zero();
-  MatN Ps = pc->P_post;
-  Nominal xs = pc->post;
+  MatN Ps;
+  Nominal xs;
   auto emit = [&](const EpochRecord<L>& r) {
+    if (first) {  // the last epoch is the filter's
+      Ps = r.P_post;
+      xs = r.post;
+      first = false;
+    }
     if (!(r.flags & kOutput)) return;
     push_row<L>(rows, cfg, r.t, r.flags, r.hypothesis, r.weight, xs, Ps, r.imu, row);
     ++nrows;
   };
-  emit(*pc);
-  while (recs.pop(buf)) {
-    unpack(buf, *pp);
-    const EpochRecord<L>& cur = *pc;
-    const EpochRecord<L>& prev = *pp;
+  auto step = [&](const EpochRecord<L>& cur, const EpochRecord<L>& prev) {
     if (!(cur.flags & kPredict)) {
       // Not expected (every epoch after the first is predicted into); restart the recursion at the filter.
       d.setZero();
@@ -573,17 +597,12 @@ SmoothedStart<L> backward_rts(SpillStack& recs, SpillStack& rows, const FilterCo
       rts_back<L>(cur, prev, xs, d_cur, Ps_cur, so, d, Ps);
     }
     xs = boxplus<L>(prev.post, d);
-    emit(prev);
-    std::swap(pc, pp);
-  }
-  start.valid = true;
-  start.t = pc->t;
-  start.imu = pc->imu;
-  start.x = xs;
-  start.P = Ps;
-  start.hyp = pc->hypothesis;
-  start.weight = pc->weight;
-  return start;
+  };
+  auto whole = [&](const EpochRecord<L>&, Nominal& x, MatN& P) {
+    x = xs;
+    P = Ps;
+  };
+  return walk_back<L>(recs, step, emit, whole);
 }
 
 // The adjoint (modified Bryson-Frazier) form over the same records (docs/smoother.md): lam, Lam about each epoch's
@@ -665,14 +684,8 @@ SmoothedStart<L> backward_adjoint(SpillStack& recs, SpillStack& rows, const Filt
   constexpr int N = L::N;
   using VecN = Eigen::Matrix<double, N, 1>;
   using MatN = Eigen::Matrix<double, N, N>;
-  std::vector<double> buf, row;
-  EpochRecord<L> ra, rb;
-  EpochRecord<L>* pc = &ra;
-  EpochRecord<L>* pp = &rb;
-  SmoothedStart<L> start;
-  if (!recs.pop(buf)) return start;
-  unpack(buf, *pc);
-  VecN lam = VecN::Zero();
+  std::vector<double> row;
+  VecN lam = VecN::Zero();  // the last epoch is the filter's
   MatN Lam = MatN::Zero();
   Nominal xs;
   MatN Ps;
@@ -716,11 +729,7 @@ SmoothedStart<L> backward_adjoint(SpillStack& recs, SpillStack& rows, const Filt
     push_row<L>(rows, cfg, r.t, r.flags, r.hypothesis, r.weight, xs, Ps, r.imu, row);
     ++nrows;
   };
-  emit(*pc);
-  while (recs.pop(buf)) {
-    unpack(buf, *pp);
-    const EpochRecord<L>& cur = *pc;
-    const EpochRecord<L>& prev = *pp;
+  auto step = [&](const EpochRecord<L>& cur, const EpochRecord<L>& prev) {
     if (!(cur.flags & kPredict)) {
       lam.setZero();  // restart at the filter (see backward_rts)
       Lam.setZero();
@@ -752,18 +761,13 @@ SmoothedStart<L> backward_adjoint(SpillStack& recs, SpillStack& rows, const Filt
       Lam.noalias() = T * Pinv;
       Lam = (0.5 * (Lam + Lam.transpose())).eval();
     }
-    emit(prev);
-    std::swap(pc, pp);
-  }
-  smoothed(*pc);
-  start.valid = true;
-  start.t = pc->t;
-  start.imu = pc->imu;
-  start.x = xs;
-  start.P = Ps;
-  start.hyp = pc->hypothesis;
-  start.weight = pc->weight;
-  return start;
+  };
+  auto whole = [&](const EpochRecord<L>& r, Nominal& x, MatN& P) {
+    smoothed(r);
+    x = xs;
+    P = Ps;
+  };
+  return walk_back<L>(recs, step, emit, whole);
 }
 
 template <class L>
