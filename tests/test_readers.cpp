@@ -460,6 +460,25 @@ TEST(RtklibPos, DmsAndWeekTow) {
   EXPECT_NEAR(fx[0].v_acc, 0.02, 1e-12);
 }
 
+// Longitudes as the other readers take them (detail::check_fix): [-180, 360) deg, wrapped to [-180, 180); outside
+// that an error at the line (fuzz_rtklib_pos found -305 deg passing this reader's own, looser check).
+class RtklibPosRange : public TempFiles {};
+TEST_F(RtklibPosRange, LongitudeWrappedOrRejected) {
+  std::string text = slurp(sample("rtklib_dms_tow.pos"));
+  const std::string west = "-105 08 50.81388";
+  ASSERT_NE(text.find(west), std::string::npos);
+  std::string east = text;
+  east.replace(east.find(west), west.size(), " 254 51 09.18612");  // 360 - 105.1474483 deg
+  const ImportResult r = read_rtklib_pos(write("east.pos", east));
+  ASSERT_EQ(r.gnss.fixes.size(), 3u);
+  EXPECT_NEAR(r.gnss.fixes[0].lon, deg2rad(-105.1474483), 1e-10);
+  std::string bad = text;
+  bad.replace(bad.find(west), west.size(), "-305 08 50.81388");
+  const std::string path = write("bad.pos", bad);
+  const std::string msg = expect_input_error([&] { read_rtklib_pos(path); }, 4);
+  EXPECT_NE(msg.find("outside [-180, 360)"), std::string::npos) << msg;
+}
+
 TEST(RtklibPos, EcefUtcLabelled) {
   const ImportResult r = read_rtklib_pos(sample("rtklib_xyz_utc.pos"));
   ASSERT_EQ(r.gnss.fixes.size(), 1u);

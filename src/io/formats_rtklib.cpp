@@ -284,8 +284,6 @@ void parse_pos(const std::string& path, const RtklibPosOptions& opt, ImportStats
         const earth::Geodetic g = earth::geodetic_from_ecef(x);
         r.lat = g.lat, r.lon = g.lon, r.h = g.h;
       }
-      if (std::abs(r.lat) > kPi / 2 + 1e-12 || std::abs(r.lon) > 2 * kPi)
-        fail(tok[static_cast<std::size_t>(L.pos[0])], "latitude/longitude out of range");
       const double qd = number(L.q, true, "Q");
       // Range first: converting a double outside int's range is undefined behaviour (found by fuzz_rtklib_pos).
       if (!(qd >= 0 && qd <= 7) || qd != std::floor(qd)) fail(tok[static_cast<std::size_t>(L.q)], "bad solution quality Q");
@@ -319,7 +317,12 @@ void parse_pos(const std::string& path, const RtklibPosOptions& opt, ImportStats
         ++st.skipped_filtered;
         continue;
       }
-      out.push_back(make_fix(r.time, r.lat, r.lon, r.h, r.P_t, r.v_t, r.Pv_t));
+      GnssFix fix = make_fix(r.time, r.lat, r.lon, r.h, r.P_t, r.v_t, r.Pv_t);
+      // The readers' one range check and wrap (latitude in [-90, 90], longitude in [-180, 360) wrapped to
+      // [-180, 180)); this reader had its own, which let -305 deg through (found by fuzz_rtklib_pos).
+      if (const std::string why = detail::check_fix(fix); !why.empty())
+        fail(tok[static_cast<std::size_t>(L.pos[0])], why);
+      out.push_back(fix);
       if (vel) vel->push_back(r.v_t);
     } catch (const InputError&) {
       if (!last) throw;
