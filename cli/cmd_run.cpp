@@ -70,10 +70,10 @@ int run_cmd(const RunArgs& a) {
     last = e;
   });
   SmoothStats sst;
-  SmoothOptions so;
-  so.form = a.smooth_form == "rts" ? SmootherForm::Rts : SmootherForm::Adjoint;
   RunResult res;
   if (a.smooth) {
+    SmoothOptions so;
+    so.form = a.smooth_form == "rts" ? SmootherForm::Rts : SmootherForm::Adjoint;
     so.memory_budget_bytes = static_cast<std::size_t>(a.smooth_memory_mb * 1048576.0);
     so.row_budget_bytes = std::max<std::size_t>(std::size_t{4} << 20, so.memory_budget_bytes * 3 / 10);
     so.spill_dir = a.smooth_tmpdir;
@@ -89,7 +89,7 @@ int run_cmd(const RunArgs& a) {
   if (const double rss = peak_resident_mb(); rss > 0.0) j["processing"]["peak_resident_mb"] = rss;
   j["smoothed"] = a.smooth;
   if (a.smooth) {
-    j["smoother"] = smoother_json(sst, so);
+    j["smoother"] = smoother_json(sst);
   }
   if (res.summary.imu_samples > 0) {
     const double span = in.imu_span();

@@ -95,8 +95,8 @@ nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlo
 nlohmann::json deg3(const Vec3& v) { return {num(rad2deg(v(0))), num(rad2deg(v(1))), num(rad2deg(v(2)))}; }
 }  // namespace
 
-nlohmann::json smoother_json(const SmoothStats& st, const SmoothOptions& so) {
-  const bool adj = so.form == SmootherForm::Adjoint;
+nlohmann::json smoother_json(const SmoothStats& st) {
+  const bool adj = st.form == SmootherForm::Adjoint;
   return {{"method", adj ? "adjoint" : "rts"},
           {"rts_epochs", st.rts_epochs},
           {"forward_passes", st.forward_passes},

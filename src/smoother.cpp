@@ -319,7 +319,8 @@ class Recorder final : public StepRecorder<L::N> {
  public:
   static constexpr int N = L::N;
   using MatN = Eigen::Matrix<double, N, N>;
-  explicit Recorder(SpillStack& s) : s_(s) {}
+  /// `updates`: keep each epoch's reported updates (only the adjoint form reads them).
+  Recorder(SpillStack& s, bool updates) : s_(s), updates_(updates) {}
 
   void on_predict(double t1, const Nominal& prior, const MatN& P_prior, const MatN& Phi) override {
     flush();
@@ -337,7 +338,7 @@ class Recorder final : public StepRecorder<L::N> {
     have_ = true;
   }
   void on_update(int A, const double* W, int K, const int* cols, const double* Ht, const double* z) override {
-    if (!have_ || !(r_.flags & kPredict)) return;  // before the first predict: that record restarts anyway
+    if (!updates_ || !have_ || !(r_.flags & kPredict)) return;  // before the first predict: that record restarts
     std::vector<double>& u = r_.updates;
     u.push_back(A);
     u.push_back(K);
@@ -377,7 +378,7 @@ class Recorder final : public StepRecorder<L::N> {
     // The reported updates explain P^+ only if P^+ = P^- - sum W W^T; its diagonal is the check (any other change
     // of P, e.g. a position covariance widened to re-accept GNSS, or the dense reference path that does not
     // report, shows there). The EKF subtracts W W^T by one fused multiply-add per term: rounding is ~1e-16.
-    if (r_.flags & kPredict) {
+    if (updates_ && (r_.flags & kPredict)) {
       bool ok = true;
       for (int i = 0; i < N && ok; ++i)
         ok = std::abs(r_.P_post(i, i) - (r_.P_prior(i, i) - wsum_(i))) <= 1e-9 * r_.P_prior(i, i);
@@ -392,6 +393,7 @@ class Recorder final : public StepRecorder<L::N> {
 
  private:
   SpillStack& s_;
+  const bool updates_;
   EpochRecord<L> r_;
   std::vector<double> buf_;
   Eigen::Matrix<double, N, 1> wsum_ = Eigen::Matrix<double, N, 1>::Zero();  // sum of W(i, a)^2 over the updates
@@ -700,15 +702,18 @@ SmoothedStart<L> backward_adjoint(SpillStack& recs, SpillStack& rows, const Filt
     }
     return true;
   };
-  // The smoothed state at r's posterior from the adjoints: d = -P lam, Ps = P - P Lam P.
-  auto smoothed = [&](const EpochRecord<L>& r) {
+  // The smoothed state at r's posterior from the adjoints: d = -P lam (x^s = x^+ (+) d), Ps = P - P Lam P.
+  auto state = [&](const EpochRecord<L>& r) {
     d.noalias() = -(r.P_post * lam);
+    xs = boxplus<L>(r.post, d);
+  };
+  auto smoothed = [&](const EpochRecord<L>& r) {
+    state(r);
     MatN PL;
     PL.noalias() = r.P_post * Lam;
     Ps = r.P_post;
     Ps.noalias() -= PL * r.P_post;
     Ps = (0.5 * (Ps + Ps.transpose())).eval();
-    xs = boxplus<L>(r.post, d);
   };
   // For a row only what derive_epoch_outputs reads (navigator.cpp): the diagonal of the position and velocity
   // blocks and the whole block from the attitude on (attitude, mount, biases: indices PSI..N-1, contiguous), a
@@ -717,8 +722,7 @@ SmoothedStart<L> backward_adjoint(SpillStack& recs, SpillStack& rows, const Filt
   auto emit = [&](const EpochRecord<L>& r) {
     if (!(r.flags & kOutput)) return;
     constexpr int T = N - L::PSI;
-    d.noalias() = -(r.P_post * lam);
-    xs = boxplus<L>(r.post, d);
+    state(r);
     MatN Q;
     Q.noalias() = Lam * r.P_post;
     Ps.setConstant(kNaN);
@@ -864,10 +868,11 @@ double cpu_now() { return static_cast<double>(std::clock()) / CLOCKS_PER_SEC; }
 
 template <class L>
 NavSummary recorded_pass(const ImuReaderFactory& imu, const GnssSeries& gnss, const FilterConfig& cfg,
-                         const RunOptions& opt, SpillStack& pre, SpillStack& recs, SmoothStats& st) {
+                         const RunOptions& opt, SpillStack& pre, SpillStack& recs, SmoothStats& st,
+                         SmootherForm form) {
   Navigator nav(cfg);
   const ImuSample* pushing = nullptr;
-  Recorder<L> rec(recs);
+  Recorder<L> rec(recs, form == SmootherForm::Adjoint);
   nav.set_recorder(&rec);
   double next_out = -1e300;
   const double period = opt.output_rate_hz > 0.0 ? 1.0 / opt.output_rate_hz : 0.0;
@@ -908,6 +913,7 @@ RunResult run_smoothed(const ImuReaderFactory& imu, const GnssSeries& gnss, cons
                        const RunOptions& opt, const std::function<void(const NavEpoch&)>& sink,
                        const SmoothOptions& so, SmoothStats* stats) {
   SmoothStats st;
+  st.form = so.form;
   RunResult out;
   auto deliver = [&](const NavEpoch& e) {
     if (sink) sink(e);
@@ -941,8 +947,8 @@ RunResult run_smoothed(const ImuReaderFactory& imu, const GnssSeries& gnss, cons
   const auto t1 = Clock::now();
   const double c1 = cpu_now();
   NavSummary sum = rc.filter == FilterKind::Aligned
-                       ? recorded_pass<AlignedLayout>(imu, gnss, rc, opt, pre, recs, st)
-                       : recorded_pass<StandardLayout>(imu, gnss, rc, opt, pre, recs, st);
+                       ? recorded_pass<AlignedLayout>(imu, gnss, rc, opt, pre, recs, st, so.form)
+                       : recorded_pass<StandardLayout>(imu, gnss, rc, opt, pre, recs, st, so.form);
   st.forward_s = since(t1);
   st.forward_cpu_s = cpu_now() - c1;
   ++st.forward_passes;

@@ -35,7 +35,7 @@ class NavCsvWriter {
 nlohmann::json summary_json(const NavSummary& s, const NavEpoch& last, const FilterConfig& cfg);
 
 /// summary.json "smoother" section of a smoothed run (docs/smoother.md): method, passes, records, memory, times.
-nlohmann::json smoother_json(const SmoothStats& st, const SmoothOptions& so);
+nlohmann::json smoother_json(const SmoothStats& st);
 
 /// Adds run_filter's input checks (input_check.hpp) to a summary: imu/gnss "longest_gap_s" and "longest_gap_start",
 /// the mean |acc| and RMS |gyro|, "warnings" (appended), and the checks' problems (a suspected unit), which set

@@ -53,7 +53,8 @@ enum class SmootherReset {
 };
 
 /// How the backward pass is computed (docs/smoother.md). Both give the same smoothed states and covariances (to
-/// rounding, and the second-order reset term below); Adjoint is about twice as fast.
+/// rounding, and the second-order reset term below); Adjoint's backward pass is 15-20 % faster with a row at every
+/// epoch and about 1.8 times faster with rows at 1 Hz (bench/bench_smoother.cpp).
 enum class SmootherForm {
   Adjoint,  // modified Bryson-Frazier: adjoint recursion over the recorded updates, no P^- inverse (default)
   Rts,      // Rauch-Tung-Striebel: one P^- solve per epoch
@@ -79,7 +80,8 @@ struct SmoothStats {
   int hypothesis = -1;             // the recorded hypothesis (the bank's winner), -1 without a bank
   long records = 0;                // recorded epochs (from initialization to the end)
   long rows = 0;                   // smoothed rows written
-  long rts_epochs = 0;             // adjoint form: epochs whose P changed outside the reported updates, stepped by RTS
+  SmootherForm form = SmootherForm::Adjoint;  // the form that ran (SmoothOptions::form)
+  long rts_epochs = 0;  // adjoint form: epochs stepped by RTS (the converging start, P changed outside the updates)
   double record_bytes = 0;         // bytes recorded (all epochs)
   double spilled_bytes = 0;        // of which written to the temporary file
   double peak_memory_bytes = 0;    // peak RAM of both stacks

@@ -360,7 +360,7 @@ py::tuple run_impl(const py::list& imu_cols, const py::list& gnss_cols, const st
     add_input_check(summary, res);  // as `phonenav run` (gaps, unit checks, warnings)
     summary["smoothed"] = smooth;
     if (smooth)
-      summary["smoother"] = smoother_json(sst, SmoothOptions{});
+      summary["smoother"] = smoother_json(sst);
   }
   const std::size_t n = codes.size();
   auto nav = farray(n, ncol);
