@@ -1,8 +1,8 @@
 // The whole-trip smoother (issue 9, include/phonenav/smoother.hpp, docs/smoother.md): the RTS step against the
 // batch least-squares answer of a linear-Gaussian toy, the reset Jacobian against finite differences, the adjoint
-// form against RTS (AdjointFormEqualsRts), and seeded
-// simulated drives (smoothed whole-trip RMSE vs the forward filter after convergence, NEES band, outage bridge),
-// the paper's realizations (whole run), the memory bound of the spill store and the CLI flag.
+// form against RTS (AdjointFormEqualsRts), and seeded simulated drives (smoothed whole-trip RMSE vs the forward
+// filter after convergence, NEES band, outage bridge), the paper's realizations (whole run), the memory bound of the
+// spill store and the CLI flag.
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
@@ -548,9 +548,8 @@ TEST(Smoother, ResetChoiceIsSecondOrder) {
 
 // The adjoint (modified Bryson-Frazier) form against RTS, both with the forward filter's own identity reset: the
 // same smoothed states and SDs, on a clean drive, one with an IMU gap, and one where GNSS jumps 60 m for good at
-// 200 s, so the filter
-// re-accepts it by widening P (gnss.reaccept_after): that epoch's P changed outside the reported updates and must
-// be stepped by RTS. If the recorder's check missed it (mutation tried: the adjoint recursion stepping it) the two
+// 200 s, so the filter re-accepts it by widening P (gnss.reaccept_after): that epoch's P changed outside the
+// reported updates and must be stepped by RTS. If the recorder's check missed it (mutation tried: the adjoint recursion stepping it) the two
 // forms part by 63 m there. Both layouts.
 TEST(Smoother, AdjointFormEqualsRts) {
   sim::Scenario sc = sim::default_scenario();
