@@ -102,6 +102,7 @@ nlohmann::json smoother_json(const SmoothStats& st) {
           {"forward_passes", st.forward_passes},
           {"hypothesis", st.hypothesis},
           {"records", st.records},
+          {"records_folded", st.folded},
           {"rows", st.rows},
           {"record_mb", st.record_bytes / 1048576.0},
           {"spilled_mb", st.spilled_bytes / 1048576.0},

@@ -933,10 +933,13 @@ class Engine {
     update_bank(epoch_.time);
     Filter<L>& f = hyps_[best_].f;
     if (!bank_running_ && recorder_) {
-      f.flush_predict();  // the recorder needs one Phi per interval from here on (Filter::cov_period)
+      // The recorder sees P from its first epoch on: a span deferred before it is attached is committed then. After
+      // that P is brought to the epochs the recorder asks for (its rows); the others carry the span on
+      // (Filter::cov_period: one on_predict per span) and are not recorded.
+      if (f.recorder != recorder_ || recorder_->wants_covariance(epoch_.time)) f.flush_predict();
       f.recorder = recorder_;
       // Also without emit (a late fix updated this epoch again): the recorder keeps the last posterior.
-      recorder_->on_epoch_end(epoch_.time, f.x, f.ekf.P);
+      if (!(f.predict_pending() > 0.0)) recorder_->on_epoch_end(epoch_.time, f.x, f.ekf.P);
     }
     // The derived outputs (Euler angles, SDs, eq. 17, vehicle dynamics) are computed only for epochs that are
     // handed out (emit or current()): at 100 Hz with 10 Hz output they were most of the navigator's cost.

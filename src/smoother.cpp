@@ -45,6 +45,7 @@ class SpillStack {
   }
 
   void push(const double* p, std::size_t n) {
+    release_last();
     if (mem_.empty() || mem_.back().size + n + 1 > mem_.back().cap) {
       mem_.push_back(take(std::max(chunk_, n + 1)));
       while (mem_.size() > max_chunks_) spill_front();
@@ -58,17 +59,25 @@ class SpillStack {
   }
 
   bool pop(std::vector<double>& out) {
+    const double *b, *e;
+    if (!pop_view(b, e)) return false;
+    out.assign(b, e);
+    return true;
+  }
+  /// pop() without the copy: [begin, end) stays valid until the next push or pop.
+  bool pop_view(const double*& begin, const double*& end) {
+    release_last();
     if (mem_.empty()) {
       if (disk_.empty()) return false;
       load_back();
     }
     Chunk& c = mem_.back();
     const std::size_t n = static_cast<std::size_t>(c.data[c.size - 1]);
-    const double* end = c.data.get() + c.size - 1;
-    out.assign(end - n, end);
+    end = c.data.get() + c.size - 1;
+    begin = end - n;
     c.size -= n + 1;
-    if (c.size == 0) {
-      give(std::move(c));
+    if (c.size == 0) {  // kept until the next push or pop: the view points into it
+      last_ = std::move(c);
       mem_.pop_back();
     }
     return true;
@@ -107,6 +116,10 @@ class SpillStack {
     c.data.reset(p);
     c.cap = bytes / sizeof(double);
     return c;
+  }
+  void release_last() {
+    if (last_.data) give(std::move(last_));
+    last_ = Chunk{};
   }
   void give(Chunk&& c) {
     if (c.cap >= chunk_ && pool_.size() < 2) pool_.push_back(std::move(c));
@@ -156,6 +169,7 @@ class SpillStack {
   std::string dir_;
   std::deque<Chunk> mem_;                            // oldest first
   std::vector<Chunk> pool_;                          // empty buffers for reuse
+  Chunk last_;                                       // the chunk pop_view's last record came from, if emptied
   std::vector<std::pair<off_t, std::size_t>> disk_;  // spilled chunks, oldest first
   std::FILE* f_ = nullptr;
   off_t end_ = 0;
@@ -166,7 +180,33 @@ class SpillStack {
 // One epoch as the backward pass needs it.
 // kAdjoint: the record carries its updates in whitened form (ekf.hpp, UpdateObserver) and they account for the
 // whole change of P from P^- to P^+ (Recorder::flush checks the diagonal), so the adjoint form can step over it.
-enum : unsigned { kPredict = 1, kUpdate = 2, kOutput = 4, kGnss = 8, kGap = 16, kDensePhi = 32, kAdjoint = 64 };
+// kAdjStep (adjoint form only): the backward pass steps over this epoch by the adjoint recursion (kAdjoint, and the
+// forward attitude/mount SD within SmoothOptions::adjoint_max_sd), so neither P^- nor the prior nominal is stored.
+// kNoPost: nor P^+ and the posterior nominal: no row is due here and the next epoch is kAdjStep too, so nothing
+// reads them (only rows, the RTS step and its conversion back do). Both are decided when the record is written.
+enum : unsigned {
+  kPredict = 1,
+  kUpdate = 2,
+  kOutput = 4,
+  kGnss = 8,
+  kGap = 16,
+  kDensePhi = 32,
+  kAdjoint = 64,
+  kAdjStep = 128,
+  kNoPost = 256
+};
+
+// Whether the forward filter has converged enough for the adjoint form (SmoothOptions::adjoint_max_sd): attitude
+// and mount variances (diagonal) at most max_var.
+template <class L>
+bool adjoint_converged(const Eigen::Matrix<double, L::N, L::N>& P, double max_var) {
+  for (int i = 0; i < 3; ++i) {
+    if (!(P(L::PSI + i, L::PSI + i) <= max_var)) return false;
+    if constexpr (L::has_mount)
+      if (!(P(L::MNT + i, L::MNT + i) <= max_var)) return false;
+  }
+  return true;
+}
 
 template <class L>
 struct EpochRecord {
@@ -177,9 +217,10 @@ struct EpochRecord {
   int hypothesis = -1;
   double weight = kNaN;
   ImuSample imu;
-  Nominal post, prior;        // prior only with kPredict | kUpdate (else = post)
-  MatN P_prior, P_post, Phi;  // P_prior, Phi only with kPredict; P_post stored with kUpdate or without kPredict
-  // With kAdjoint: the epoch's applied updates in order, each [A, K, cols (K), W (N x A), H~ (A x K), z (A)].
+  Nominal post, prior;        // prior stored only with kPredict | kUpdate without kAdjStep (else = post)
+  MatN P_prior, P_post, Phi;  // Phi with kPredict; P_prior with kPredict without kAdjStep; P_post where it differs
+                              // from P_prior or P_prior is not stored, and not with kNoPost (see the flags)
+  // With kAdjStep: the epoch's applied updates in order, each [A, K, cols (K), W (N x A), H~ (A x K), z (A)].
   std::vector<double> updates;
   int n_updates = 0;
 };
@@ -238,6 +279,24 @@ bool phi_has_pattern(const Eigen::Matrix<double, L::N, L::N>& Phi) {
   return true;
 }
 
+bool stores_prior(unsigned flags) {
+  return (flags & kPredict) && !(flags & kAdjStep);
+}
+bool stores_post(unsigned flags) {
+  return !(flags & kNoPost) && (!(flags & kPredict) || (flags & kUpdate) || (flags & kAdjStep));
+}
+
+// Phi2 <- Phi2 Phi1 for two Phi of that structure (the product keeps it: [A2 B2; 0 D2] [A1 B1; 0 D1] with D
+// diagonal, the top rows over the same columns).
+template <class L>
+void phi_fold(Eigen::Matrix<double, L::N, L::N>& Phi2, const Eigen::Matrix<double, L::N, L::N>& Phi1) {
+  constexpr int N = L::N;
+  Eigen::Matrix<double, 9, N> top = Phi2.template topLeftCorner<9, 9>().lazyProduct(Phi1.template topRows<9>());
+  for (int j = 9; j < N; ++j) top.col(j) += Phi2.col(j).template head<9>() * Phi1(j, j);
+  Phi2.template topRows<9>() = top;
+  for (int i = 9; i < N; ++i) Phi2(i, i) *= Phi1(i, i);
+}
+
 template <class L>
 void pack(const EpochRecord<L>& r, std::vector<double>& b) {
   constexpr int N = L::N;
@@ -249,9 +308,9 @@ void pack(const EpochRecord<L>& r, std::vector<double>& b) {
   b.push_back(r.imu.time);
   b.insert(b.end(), r.imu.f_is_s.data(), r.imu.f_is_s.data() + 3);
   b.insert(b.end(), r.imu.omega_is_s.data(), r.imu.omega_is_s.data() + 3);
-  put_nominal(r.post, b);
+  if (!(r.flags & kNoPost)) put_nominal(r.post, b);
   if (r.flags & kPredict) {
-    put_upper<N>(r.P_prior, b);
+    if (stores_prior(r.flags)) put_upper<N>(r.P_prior, b);
     if (r.flags & kDensePhi) {
       b.insert(b.end(), r.Phi.data(), r.Phi.data() + N * N);
     } else {
@@ -261,18 +320,20 @@ void pack(const EpochRecord<L>& r, std::vector<double>& b) {
       for (int i = 9; i < N; ++i) b.push_back(r.Phi(i, i));
     }
   }
-  if ((r.flags & kUpdate) || !(r.flags & kPredict)) put_upper<N>(r.P_post, b);
-  if ((r.flags & kUpdate) && (r.flags & kPredict)) put_nominal(r.prior, b);
-  if (r.flags & kAdjoint) {
+  if (stores_post(r.flags)) put_upper<N>(r.P_post, b);
+  if ((r.flags & kUpdate) && stores_prior(r.flags)) put_nominal(r.prior, b);
+  if (r.flags & kAdjStep) {
     b.push_back(r.n_updates);
     b.insert(b.end(), r.updates.begin(), r.updates.end());
   }
 }
 
+// Reads a record written by pack from [p, end). What pack left out is not restored: with kAdjStep P_prior and
+// prior are stale, with kNoPost P_post and post too; their first entries are set to NaN so that a reader that
+// should not have used them shows it.
 template <class L>
-void unpack(const std::vector<double>& b, EpochRecord<L>& r) {
+void unpack(const double* p, const double* end, EpochRecord<L>& r) {
   constexpr int N = L::N;
-  const double* p = b.data();
   r.t = p[0];
   r.flags = static_cast<unsigned>(p[1]);
   r.hypothesis = static_cast<int>(p[2]);
@@ -280,9 +341,10 @@ void unpack(const std::vector<double>& b, EpochRecord<L>& r) {
   r.imu.time = p[4];
   std::memcpy(r.imu.f_is_s.data(), p + 5, 3 * sizeof(double));
   std::memcpy(r.imu.omega_is_s.data(), p + 8, 3 * sizeof(double));
-  p = get_nominal(p + 11, r.post);
+  p += 11;
+  if (!(r.flags & kNoPost)) p = get_nominal(p, r.post);
   if (r.flags & kPredict) {
-    p = get_upper<N>(p, r.P_prior);
+    if (stores_prior(r.flags)) p = get_upper<N>(p, r.P_prior);
     if (r.flags & kDensePhi) {
       std::memcpy(r.Phi.data(), p, N * N * sizeof(double));
       p += N * N;
@@ -294,15 +356,23 @@ void unpack(const std::vector<double>& b, EpochRecord<L>& r) {
       for (int i = 9; i < N; ++i) r.Phi(i, i) = *p++;
     }
   }
-  if ((r.flags & kUpdate) || !(r.flags & kPredict)) p = get_upper<N>(p, r.P_post);
-  else r.P_post = r.P_prior;
-  if ((r.flags & kUpdate) && (r.flags & kPredict)) p = get_nominal(p, r.prior);
-  else r.prior = r.post;
+  if (stores_post(r.flags)) p = get_upper<N>(p, r.P_post);
+  else if (stores_prior(r.flags)) r.P_post = r.P_prior;  // predicted only
+  if ((r.flags & kUpdate) && stores_prior(r.flags)) p = get_nominal(p, r.prior);
+  else if (!(r.flags & kNoPost)) r.prior = r.post;
+  if (!stores_prior(r.flags)) {
+    r.P_prior(0, 0) = kNaN;
+    r.prior.nav.lat = kNaN;
+  }
+  if (r.flags & kNoPost) {
+    r.P_post(0, 0) = kNaN;
+    r.post.nav.lat = kNaN;
+  }
   r.updates.clear();
   r.n_updates = 0;
-  if (r.flags & kAdjoint) {
+  if (r.flags & kAdjStep) {
     r.n_updates = static_cast<int>(*p++);
-    r.updates.assign(p, b.data() + b.size());
+    r.updates.assign(p, end);
   }
 }
 
@@ -314,91 +384,153 @@ bool same_nominal(const Nominal& a, const Nominal& b) {
 // ---------------------------------------------------------------------------------------------------------------
 // The recorder attached to the forward filter. A record is complete only when the next predict starts (a late fix
 // may update an epoch after its end), so the current one is kept aside until then.
+// Which epochs get a row: run_filter's selection (run.cpp) on the forward epochs' times. Shared by the recorded
+// pass's row selection and its recorder (which asks the filter for P only where a row is due).
+struct RowSchedule {
+  double period = 0.0;  // s; 0: every epoch
+  double next = -1e300;
+  bool due(double t) const { return !(period > 0.0) || !(t + 1e-9 < next); }
+  void take(double t) {
+    if (period > 0.0) next = (std::floor(t / period + 1e-9) + 1.0) * period;
+  }
+};
+
 template <class L>
 class Recorder final : public StepRecorder<L::N> {
  public:
   static constexpr int N = L::N;
   using MatN = Eigen::Matrix<double, N, N>;
-  /// `updates`: keep each epoch's reported updates (only the adjoint form reads them).
-  Recorder(SpillStack& s, bool updates) : s_(s), updates_(updates) {}
+  /// `adjoint`: record for the adjoint form (keep each epoch's reported updates and leave out what it does not
+  /// read, see kAdjStep and kNoPost); `adjoint_max_sd`: SmoothOptions::adjoint_max_sd.
+  /// `rows`: where rows are due (only those epochs need P; the filter may defer it over the others).
+  Recorder(SpillStack& s, bool adjoint, double adjoint_max_sd, const RowSchedule& rows)
+      : s_(s), updates_(adjoint), max_var_(adjoint_max_sd * adjoint_max_sd), rows_(rows) {}
+
+  bool wants_covariance(double t) override { return rows_.due(t); }
 
   void on_predict(double t1, const Nominal& prior, const MatN& P_prior, const MatN& Phi) override {
     flush();
-    r_.t = t1;
-    r_.flags = kPredict;
-    r_.updates.clear();
-    r_.n_updates = 0;
+    EpochRecord<L>& r = *r_;
+    r.t = t1;
+    r.flags = kPredict;
+    r.updates.clear();
+    r.n_updates = 0;
     wsum_.setZero();
-    r_.prior = prior;
-    r_.post = prior;
-    r_.P_prior = P_prior;
-    r_.P_post = P_prior;
-    r_.Phi = Phi;
-    if (!phi_has_pattern<L>(Phi)) r_.flags |= kDensePhi;
+    r.prior = prior;
+    r.post = prior;
+    r.P_prior = P_prior;
+    r.P_post = P_prior;
+    r.Phi = Phi;
+    if (!phi_has_pattern<L>(Phi)) r.flags |= kDensePhi;
     have_ = true;
   }
   void on_update(int A, const double* W, int K, const int* cols, const double* Ht, const double* z) override {
-    if (!updates_ || !have_ || !(r_.flags & kPredict)) return;  // before the first predict: that record restarts
-    std::vector<double>& u = r_.updates;
+    if (!updates_ || !have_ || !(r_->flags & kPredict)) return;  // before the first predict: that record restarts
+    std::vector<double>& u = r_->updates;
     u.push_back(A);
     u.push_back(K);
     for (int j = 0; j < K; ++j) u.push_back(cols[j]);
     u.insert(u.end(), W, W + N * A);
     u.insert(u.end(), Ht, Ht + A * K);
     u.insert(u.end(), z, z + A);
-    ++r_.n_updates;
+    ++r_->n_updates;
     for (int a = 0; a < A; ++a)
       for (int i = 0; i < N; ++i) wsum_(i) += W[N * a + i] * W[N * a + i];
   }
   void on_epoch_end(double t, const Nominal& post, const MatN& P_post) override {
     if (!have_) {
-      r_.flags = 0;
-      r_.updates.clear();
-      r_.n_updates = 0;
+      r_->flags = 0;
+      r_->updates.clear();
+      r_->n_updates = 0;
       have_ = true;
     }
-    r_.t = t;
-    r_.post = post;
-    r_.P_post = P_post;
+    r_->t = t;
+    r_->post = post;
+    r_->P_post = P_post;
   }
   /// The navigator's epoch (emitted after on_epoch_end): flags, IMU sample, hypothesis; `output`: a row is due.
   void meta(const NavEpoch& e, bool output) {
-    if (!have_) return;
-    r_.flags &= ~unsigned(kOutput | kGnss | kGap);
-    if (output) r_.flags |= kOutput;
-    if (e.gnss_update) r_.flags |= kGnss;
-    if (e.imu_gap) r_.flags |= kGap;
-    r_.imu = e.imu;
-    r_.hypothesis = e.hypothesis;
-    r_.weight = e.hypothesis_weight;
+    if (!have_ || r_->t != e.time) {  // inside a deferred span: not recorded (and no row, see wants_covariance)
+      if (output) throw Error("smoother: internal error: a row is due at an epoch that was not recorded");
+      return;
+    }
+    EpochRecord<L>& r = *r_;
+    r.flags &= ~unsigned(kOutput | kGnss | kGap);
+    if (output) r.flags |= kOutput;
+    if (e.gnss_update) r.flags |= kGnss;
+    if (e.imu_gap) r.flags |= kGap;
+    r.imu = e.imu;
+    r.hypothesis = e.hypothesis;
+    r.weight = e.hypothesis_weight;
   }
+  /// Completes the current epoch's record. It is written once the next one is complete too (whether the backward
+  /// pass reads its P^+ depends on how that one is stepped: kNoPost).
   void flush() {
     if (!have_) return;
-    if ((r_.flags & kPredict) && !(same_nominal(r_.post, r_.prior) && r_.P_post == r_.P_prior)) r_.flags |= kUpdate;
+    EpochRecord<L>& r = *r_;
+    if ((r.flags & kPredict) && !(same_nominal(r.post, r.prior) && r.P_post == r.P_prior)) r.flags |= kUpdate;
     // The reported updates explain P^+ only if P^+ = P^- - sum W W^T; its diagonal is the check (any other change
     // of P, e.g. a position covariance widened to re-accept GNSS, or the dense reference path that does not
     // report, shows there). The EKF subtracts W W^T by one fused multiply-add per term: rounding is ~1e-16.
-    if (updates_ && (r_.flags & kPredict)) {
+    if (updates_ && (r.flags & kPredict)) {
       bool ok = true;
       for (int i = 0; i < N && ok; ++i)
-        ok = std::abs(r_.P_post(i, i) - (r_.P_prior(i, i) - wsum_(i))) <= 1e-9 * r_.P_prior(i, i);
-      if (ok) r_.flags |= kAdjoint;
+        ok = std::abs(r.P_post(i, i) - (r.P_prior(i, i) - wsum_(i))) <= 1e-9 * r.P_prior(i, i);
+      if (ok) r.flags |= kAdjoint;
+      if (ok && adjoint_converged<L>(r.P_post, max_var_)) r.flags |= kAdjStep;
     }
-    pack(r_, buf_);
-    s_.push(buf_.data(), buf_.size());
-    ++records_;
+    write_held(&r);
+    std::swap(r_, held_);
+    held_valid_ = true;
     have_ = false;
   }
+  /// Completes and writes everything (the last epoch keeps its P^+: the backward pass starts there).
+  void finish() {
+    flush();
+    write_held(nullptr);
+  }
   long records() const { return records_; }
+  long folded() const { return folded_; }
 
  private:
+  // Writes the held record; `next`: the epoch after it (complete), if any. A held epoch that the backward pass
+  // reads nothing of but its Phi (kNoPost, predicted only) is folded into `next` instead: the adjoint recursion over
+  // two predicts is Phi_k^T Phi_k+1^T Lam Phi_k+1 Phi_k, so next's Phi becomes Phi_k+1 Phi_k and one record fewer is
+  // written (at 100 Hz with 20 Hz pseudo-observations and sparse rows, 4 of 5).
+  void write_held(EpochRecord<L>* next) {
+    if (!held_valid_) return;
+    EpochRecord<L>& h = *held_;
+    const bool next_adjoint = next && (next->flags & kAdjStep);
+    if ((h.flags & kAdjStep) && !(h.flags & kOutput) && next_adjoint) h.flags |= kNoPost;
+    if ((h.flags & kNoPost) && !(h.flags & kUpdate) && h.n_updates == 0 && (next->flags & kPredict)) {
+      if ((h.flags & kDensePhi) || (next->flags & kDensePhi)) {
+        next->Phi = (next->Phi * h.Phi).eval();
+        if (!phi_has_pattern<L>(next->Phi)) next->flags |= kDensePhi;
+      } else {
+        phi_fold<L>(next->Phi, h.Phi);
+      }
+      ++folded_;
+      held_valid_ = false;
+      return;
+    }
+    pack(h, buf_);
+    s_.push(buf_.data(), buf_.size());
+    ++records_;
+    held_valid_ = false;
+  }
+
   SpillStack& s_;
   const bool updates_;
-  EpochRecord<L> r_;
+  const double max_var_;
+  const RowSchedule& rows_;
+  EpochRecord<L> a_, b_;  // the current record and the held one (complete, not yet written), swapped by pointer
+  EpochRecord<L>* r_ = &a_;
+  EpochRecord<L>* held_ = &b_;
+  bool held_valid_ = false;
   std::vector<double> buf_;
   Eigen::Matrix<double, N, 1> wsum_ = Eigen::Matrix<double, N, 1>::Zero();  // sum of W(i, a)^2 over the updates
   bool have_ = false;
-  long records_ = 0;
+  long records_ = 0, folded_ = 0;
 };
 
 // ---------------------------------------------------------------------------------------------------------------
@@ -544,16 +676,16 @@ void rts_back(const EpochRecord<L>& cur, const EpochRecord<L>& prev, const Nomin
 // first record's: the start of the backfill).
 template <class L, class Step, class Emit, class Whole>
 SmoothedStart<L> walk_back(SpillStack& recs, Step&& step, Emit&& emit, Whole&& whole) {
-  std::vector<double> buf;
+  const double *b, *e;
   EpochRecord<L> ra, rb;  // the two records in use, swapped by pointer (each is ~13 kB)
   EpochRecord<L>* pc = &ra;
   EpochRecord<L>* pp = &rb;
   SmoothedStart<L> start;
-  if (!recs.pop(buf)) return start;
-  unpack(buf, *pc);
+  if (!recs.pop_view(b, e)) return start;
+  unpack(b, e, *pc);
   emit(*pc);
-  while (recs.pop(buf)) {
-    unpack(buf, *pp);
+  while (recs.pop_view(b, e)) {
+    unpack(b, e, *pp);
     step(*pc, *pp);
     emit(*pp);
     std::swap(pc, pp);
@@ -693,15 +825,6 @@ SmoothedStart<L> backward_adjoint(SpillStack& recs, SpillStack& rows, const Filt
   MatN Ps;
   VecN d;
   std::vector<const double*> starts;
-  const double max_var = so.adjoint_max_sd * so.adjoint_max_sd;
-  auto converged = [&](const MatN& P) {
-    for (int i = 0; i < 3; ++i) {
-      if (!(P(L::PSI + i, L::PSI + i) <= max_var)) return false;
-      if constexpr (L::has_mount)
-        if (!(P(L::MNT + i, L::MNT + i) <= max_var)) return false;
-    }
-    return true;
-  };
   // The smoothed state at r's posterior from the adjoints: d = -P lam (x^s = x^+ (+) d), Ps = P - P Lam P.
   auto state = [&](const EpochRecord<L>& r) {
     d.noalias() = -(r.P_post * lam);
@@ -737,7 +860,7 @@ SmoothedStart<L> backward_adjoint(SpillStack& recs, SpillStack& rows, const Filt
     if (!(cur.flags & kPredict)) {
       lam.setZero();  // restart at the filter (see backward_rts)
       Lam.setZero();
-    } else if ((cur.flags & kAdjoint) && converged(cur.P_post)) {
+    } else if (cur.flags & kAdjStep) {
       // The updates newest first: find each one's start, then step back over them.
       starts.clear();
       const double* p = cur.updates.data();
@@ -869,19 +992,19 @@ double cpu_now() { return static_cast<double>(std::clock()) / CLOCKS_PER_SEC; }
 template <class L>
 NavSummary recorded_pass(const ImuReaderFactory& imu, const GnssSeries& gnss, const FilterConfig& cfg,
                          const RunOptions& opt, SpillStack& pre, SpillStack& recs, SmoothStats& st,
-                         SmootherForm form) {
+                         SmootherForm form, double adjoint_max_sd) {
   Navigator nav(cfg);
   const ImuSample* pushing = nullptr;
-  Recorder<L> rec(recs, form == SmootherForm::Adjoint);
+  RowSchedule sched;
+  sched.period = opt.output_rate_hz > 0.0 ? 1.0 / opt.output_rate_hz : 0.0;
+  Recorder<L> rec(recs, form == SmootherForm::Adjoint, adjoint_max_sd, sched);
   nav.set_recorder(&rec);
-  double next_out = -1e300;
-  const double period = opt.output_rate_hz > 0.0 ? 1.0 / opt.output_rate_hz : 0.0;
   nav.on_epoch([&](const NavEpoch& e) {
     // run_filter's selection of rows, on the forward epochs' times.
     bool out = !(!opt.keep_uninitialized && e.status == NavStatus::Uninitialized);
-    if (out && period > 0.0) {
-      if (e.time + 1e-9 < next_out) out = false;
-      else next_out = (std::floor(e.time / period + 1e-9) + 1.0) * period;
+    if (out) {
+      if (!sched.due(e.time)) out = false;
+      else sched.take(e.time);
     }
     if (e.status == NavStatus::Uninitialized) {
       // Before initialization: the raw sample (for the backward extrapolation) and whether a row is due.
@@ -894,9 +1017,10 @@ NavSummary recorded_pass(const ImuReaderFactory& imu, const GnssSeries& gnss, co
     rec.meta(e, out);
   }, Navigator::EpochSelect{0.0, true, /*derive=*/false});  // the rows come from the backward pass
   drive(imu, gnss, opt, nav, &pushing);
-  rec.flush();
+  rec.finish();
   nav.set_recorder(static_cast<StepRecorder<L::N>*>(nullptr));
-  st.records = rec.records();
+  st.records = rec.records() + rec.folded();
+  st.folded = rec.folded();
   return nav.summary();
 }
 
@@ -947,8 +1071,8 @@ RunResult run_smoothed(const ImuReaderFactory& imu, const GnssSeries& gnss, cons
   const auto t1 = Clock::now();
   const double c1 = cpu_now();
   NavSummary sum = rc.filter == FilterKind::Aligned
-                       ? recorded_pass<AlignedLayout>(imu, gnss, rc, opt, pre, recs, st, so.form)
-                       : recorded_pass<StandardLayout>(imu, gnss, rc, opt, pre, recs, st, so.form);
+                       ? recorded_pass<AlignedLayout>(imu, gnss, rc, opt, pre, recs, st, so.form, so.adjoint_max_sd)
+                       : recorded_pass<StandardLayout>(imu, gnss, rc, opt, pre, recs, st, so.form, so.adjoint_max_sd);
   st.forward_s = since(t1);
   st.forward_cpu_s = cpu_now() - c1;
   ++st.forward_passes;

@@ -53,18 +53,7 @@ Eigen::Matrix<double, 2, 3> J_roll_pitch_left(const Mat3& C) {
   return J;
 }
 
-}  // namespace
-
-DynamicsNoise dynamics_noise(double acc_vrw, double gyro_arw, double imu_dt) {
-  DynamicsNoise n;
-  if (!(imu_dt > 0.0) || !std::isfinite(imu_dt)) return n;
-  n.acc_sd = acc_vrw / std::sqrt(imu_dt);
-  n.gyro_sd = gyro_arw / std::sqrt(imu_dt);
-  return n;
-}
-
-DynamicsVec dynamics_values(const Nominal& x, const ImuSample& imu) {
-  const Terms T = terms(x, imu);
+DynamicsVec values(const Terms& T) {
   DynamicsVec y;
   y.head<3>() = T.C_b_s * T.u_s;                // a_b = C_b_s (f^ + C_s_t g_eff)
   y(3) = (T.C_b_s * T.w_ts_s).z();              // omega_tb_b = C_b_s (w^ - C_s_t w_it)
@@ -74,8 +63,7 @@ DynamicsVec dynamics_values(const Nominal& x, const ImuSample& imu) {
   return y;
 }
 
-DynamicsJacobian dynamics_jacobian(const Nominal& x, const ImuSample& imu) {
-  const Terms T = terms(x, imu);
+DynamicsJacobian jacobian(const Terms& T, const Mat3& C_t_s) {
   DynamicsJacobian J = DynamicsJacobian::Zero();
   // Perturbations (first order): C_s_t = C^_s_t (I - [dpsi_ts]x), C_b_s = C^_b_s (I - [dpsi_sb]x),
   // b_a = b^_a + dba, b_g = b^_g + dbg.
@@ -91,7 +79,6 @@ DynamicsJacobian dynamics_jacobian(const Nominal& x, const ImuSample& imu) {
   J.block<1, 3>(3, 9) = -T.C_b_s.row(2);
   // C_t_b = Exp(dpsi_ts) Exp(C^_t_s dpsi_sb) C^_t_b: left perturbation dpsi_tb = dpsi_ts + C^_t_s dpsi_sb.
   const Eigen::Matrix<double, 2, 3> Je = J_roll_pitch_left(T.C_t_b);
-  const Mat3 C_t_s = x.nav.C_t_s;
   J.block<1, 3>(4, 0) = Je.row(1);  // grade = pitch
   J.block<1, 3>(4, 3) = Je.row(1) * C_t_s;
   J.block<1, 3>(5, 0) = Je.row(0);  // bank = roll
@@ -99,18 +86,38 @@ DynamicsJacobian dynamics_jacobian(const Nominal& x, const ImuSample& imu) {
   return J;
 }
 
+}  // namespace
+
+DynamicsNoise dynamics_noise(double acc_vrw, double gyro_arw, double imu_dt) {
+  DynamicsNoise n;
+  if (!(imu_dt > 0.0) || !std::isfinite(imu_dt)) return n;
+  n.acc_sd = acc_vrw / std::sqrt(imu_dt);
+  n.gyro_sd = gyro_arw / std::sqrt(imu_dt);
+  return n;
+}
+
+DynamicsVec dynamics_values(const Nominal& x, const ImuSample& imu) { return values(terms(x, imu)); }
+
+DynamicsJacobian dynamics_jacobian(const Nominal& x, const ImuSample& imu) {
+  return jacobian(terms(x, imu), x.nav.C_t_s);
+}
+
 VehicleDynamics vehicle_dynamics(const Nominal& x, const DynamicsCov& P, const ImuSample& imu,
                                  const DynamicsNoise& noise) {
   VehicleDynamics d;
-  const DynamicsVec y = dynamics_values(x, imu);
-  const DynamicsJacobian J = dynamics_jacobian(x, imu);
-  Eigen::Matrix<double, 6, 6> S = J * P * J.transpose();
+  const Terms T = terms(x, imu);
+  const DynamicsVec y = values(T);
+  const DynamicsJacobian J = jacobian(T, x.nav.C_t_s);
+  // Only the variances are reported: diag(J P J^T), row by row (a coefficient-based product; Eigen's blocked GEMM
+  // costs more than the whole rest of the function at this size).
+  const DynamicsJacobian JP = J.lazyProduct(P);
+  Eigen::Matrix<double, 6, 1> S = JP.cwiseProduct(J).rowwise().sum();
   // White sensor noise of this sample: acc noise enters as -C_b_s n_a (isotropic: C_b_s s^2 I C_s_b = s^2 I),
   // gyro noise as -(C_b_s n_g).z.
   const double sa2 = noise.acc_sd * noise.acc_sd, sg2 = noise.gyro_sd * noise.gyro_sd;
-  for (int i = 0; i < 3; ++i) S(i, i) += sa2;
-  S(3, 3) += sg2;
-  auto sd = [&](int i) { return std::sqrt(std::max(0.0, S(i, i))); };
+  for (int i = 0; i < 3; ++i) S(i) += sa2;
+  S(3) += sg2;
+  auto sd = [&](int i) { return std::sqrt(std::max(0.0, S(i))); };
   d.acc_lon = y(0);
   d.acc_lat = y(1);
   d.acc_vert = y(2);
@@ -123,7 +130,7 @@ VehicleDynamics vehicle_dynamics(const Nominal& x, const DynamicsCov& P, const I
   d.yaw_rate_sd = sd(3);
   d.grade_sd = sd(4);
   d.bank_sd = sd(5);
-  d.valid = y.allFinite() && S.diagonal().allFinite();
+  d.valid = y.allFinite() && S.allFinite();
   return d;
 }
 

@@ -565,17 +565,22 @@ TEST(Smoother, AdjointFormEqualsRts) {
     if (!(x.time > 150.0 && x.time < 151.5)) gap.samples.push_back(x);
   for (FilterKind kind : {FilterKind::Aligned, FilterKind::Standard}) {
     long rts_clean = 0;
-    for (int jump = 0; jump < 3; ++jump) {
+    double bytes_every = 0;
+    // 0 clean, 1 GNSS jump, 2 IMU gap; 3 the jump with rows at 1 Hz (the adjoint records leave out P^+ between
+    // rows, except next to the RTS-stepped epochs)
+    for (int jump = 0; jump < 4; ++jump) {
       FilterConfig cfg = default_config();
       cfg.filter = kind;
       SmoothOptions adj, rts;
       rts.form = SmootherForm::Rts;
       adj.reset = rts.reset = SmootherReset::Identity;  // the adjoint recursion's own (the RTS-stepped epochs use it)
       SmoothStats sa, sr;
-      const GnssSeries& g = jump == 1 ? jumped : sim.gnss;
+      const GnssSeries& g = jump == 1 || jump == 3 ? jumped : sim.gnss;
       const ImuSeries& imu = jump == 2 ? gap : sim.imu;
-      const RunResult ra = run_smoothed(imu, g, cfg, {}, nullptr, adj, &sa);
-      const RunResult rr = run_smoothed(imu, g, cfg, {}, nullptr, rts, &sr);
+      RunOptions ro;
+      if (jump == 3) ro.output_rate_hz = 1.0;
+      const RunResult ra = run_smoothed(imu, g, cfg, ro, nullptr, adj, &sa);
+      const RunResult rr = run_smoothed(imu, g, cfg, ro, nullptr, rts, &sr);
       ASSERT_EQ(ra.epochs.size(), rr.epochs.size());
       double dpos = 0, datt = 0, dsd = 0;
       long n = 0;
@@ -605,11 +610,20 @@ TEST(Smoother, AdjointFormEqualsRts) {
         ++n;
       }
       std::printf("%s, %s: adjoint vs RTS over %ld rows (%ld epochs stepped by RTS): position %.1e m, attitude "
-                  "%.1e rad, SD relative %.1e at most\n",
+                  "%.1e rad, SD relative %.1e at most; records %.0f / %.0f bytes per epoch\n",
                   kind == FilterKind::Aligned ? "aligned" : "standard",
-                  jump == 0 ? "clean" : jump == 1 ? "GNSS jump (re-accepted)" : "IMU gap (bridged)", n,
-                  sa.rts_epochs, dpos, datt, dsd);
-      EXPECT_GT(n, 1000);
+                  jump == 0   ? "clean"
+                  : jump == 1 ? "GNSS jump (re-accepted)"
+                  : jump == 2 ? "IMU gap (bridged)"
+                              : "GNSS jump, rows at 1 Hz",
+                  n, sa.rts_epochs, dpos, datt, dsd, sa.record_bytes / sa.records, sr.record_bytes / sr.records);
+      EXPECT_GT(n, jump == 3 ? 250 : 1000);
+      // The adjoint form records no P^- where it steps by its own recursion, and between rows no P^+ either.
+      EXPECT_LT(sa.record_bytes, sr.record_bytes);
+      if (jump == 1) bytes_every = sa.record_bytes;
+      if (jump == 3) {
+        EXPECT_LT(sa.record_bytes, 0.8 * bytes_every);
+      }
       // RTS steps the converging start (adjoint_max_sd) and, with the jump, the re-accepting epoch(s) too.
       EXPECT_GT(sa.rts_epochs, 0);
       EXPECT_LT(sa.rts_epochs, sa.records / 2);
@@ -623,6 +637,77 @@ TEST(Smoother, AdjointFormEqualsRts) {
       EXPECT_LT(dsd, 2e-3);
     }
   }
+}
+
+// A 100 Hz IMU with sparse rows. With the covariance propagated every interval (imu.cov_rate_hz 0), four of five
+// epochs are predicts the backward pass needs only the Phi of: the adjoint recorder folds them into the next record
+// (Phi_k+1 Phi_k). With the default 20 Hz covariance rate the recorded pass defers P over spans as the forward
+// filter does and records only the span ends and the epochs with a row or an update. The rows must not change
+// between the forms.
+TEST(Smoother, AdjointFoldedPredictsEqualRts) {
+  sim::Scenario sc = sim::default_scenario();
+  sc.duration_s = 150.0;
+  sc.imu_rate_hz = 100.0;
+  const sim::SimOutput sim = sim::simulate(sc, 22);
+  const long epochs = static_cast<long>(sim.imu.samples.size());
+  for (FilterKind kind : {FilterKind::Aligned, FilterKind::Standard})
+    for (double cov_rate : {0.0, 20.0})
+    for (double rate : {1.0, 10.0}) {
+      FilterConfig cfg = default_config();
+      cfg.filter = kind;
+      cfg.cov_rate_hz = cov_rate;
+      SmoothOptions adj, rts;
+      rts.form = SmootherForm::Rts;
+      adj.reset = rts.reset = SmootherReset::Identity;
+      SmoothStats sa, sr;
+      RunOptions ro;
+      ro.output_rate_hz = rate;
+      const RunResult ra = run_smoothed(sim.imu, sim.gnss, cfg, ro, nullptr, adj, &sa);
+      const RunResult rr = run_smoothed(sim.imu, sim.gnss, cfg, ro, nullptr, rts, &sr);
+      ASSERT_EQ(ra.epochs.size(), rr.epochs.size());
+      double dpos = 0, datt = 0, dsd = 0;
+      long n = 0;
+      for (std::size_t i = 0; i < ra.epochs.size(); ++i) {
+        const NavEpoch &a = ra.epochs[i], &b = rr.epochs[i];
+        if (a.status == NavStatus::Uninitialized) continue;
+        ASSERT_EQ(a.time, b.time);
+        dpos = std::max(dpos, earth::ned_offset(earth::Geodetic{a.x.nav.lat, a.x.nav.lon, a.x.nav.h},
+                                         earth::Geodetic{b.x.nav.lat, b.x.nav.lon, b.x.nav.h})
+                                  .norm());
+        datt = std::max(datt, Log(a.x.nav.C_t_s * b.x.nav.C_t_s.transpose()).norm());
+        if (kind == FilterKind::Aligned) datt = std::max(datt, Log(a.x.C_b_s * b.x.C_b_s.transpose()).norm());
+        for (const auto& [u, v] : {std::pair{a.pos_sd, b.pos_sd}, {a.vel_sd, b.vel_sd}, {a.phone_sd, b.phone_sd},
+                                   {a.bg_sd, b.bg_sd}, {a.vehicle_sd, b.vehicle_sd}, {a.mount_sd, b.mount_sd}})
+          for (int k = 0; k < 3; ++k) {
+            ASSERT_EQ(std::isfinite(u(k)), std::isfinite(v(k))) << "row " << i << " t " << a.time;
+            if (std::isfinite(u(k))) dsd = std::max(dsd, std::abs(u(k) / v(k) - 1.0));
+          }
+        ++n;
+      }
+      std::printf("%s, 100 Hz IMU, covariance at %s, rows at %.0f Hz: %ld of %ld IMU epochs recorded, %ld of "
+                  "them folded; records %.1f / %.1f MB (adjoint / RTS); rows differ by position %.1e m, attitude "
+                  "%.1e rad, SD relative %.1e at most\n",
+                  kind == FilterKind::Aligned ? "aligned" : "standard", cov_rate > 0 ? "20 Hz" : "every interval",
+                  rate, sa.records, epochs, sa.folded, sa.record_bytes / 1048576.0, sr.record_bytes / 1048576.0,
+                  dpos, datt, dsd);
+      EXPECT_GT(n, 100);
+      EXPECT_EQ(sa.records, sr.records);
+      EXPECT_EQ(sr.folded, 0);
+      const bool al = kind == FilterKind::Aligned;
+      if (cov_rate == 0.0) {
+        // After the converging start (RTS-stepped, recorded whole) 4 of 5 epochs; the standard filter's heading
+        // converges more slowly, so more of its start is RTS's (and with 10 Hz rows more epochs keep P^+).
+        EXPECT_GT(sa.records, epochs * 9 / 10);
+        EXPECT_GT(sa.folded, al ? sa.records / 2 : sa.records / 5);
+        EXPECT_LT(sa.record_bytes, (al ? 0.4 : 0.9) * sr.record_bytes);
+      } else {
+        EXPECT_LT(sa.records, epochs / 4);  // ~20 Hz of 100
+        EXPECT_LT(sa.record_bytes, 0.9 * sr.record_bytes);
+      }
+      EXPECT_LT(dpos, 0.1);
+      EXPECT_LT(datt, 5e-4);
+      EXPECT_LT(dsd, 2e-3);
+    }
 }
 
 // ---- CLI ----------------------------------------------------------------------------------------------------------

@@ -49,12 +49,15 @@ template <int N>
 struct StepRecorder : UpdateObserver<N> {
   using MatN = Eigen::Matrix<double, N, N>;
   virtual ~StepRecorder() = default;
-  /// After the covariance predict over one IMU interval ending at t1: the predicted nominal and covariance at
-  /// t1 and the transition matrix Phi over the interval.
+  /// After the covariance predict over one IMU interval, or one deferred span of them (Filter::cov_period), ending
+  /// at t1: the predicted nominal and covariance at t1 and the transition matrix Phi over it.
   virtual void on_predict(double t1, const Nominal& prior, const MatN& P_prior, const MatN& Phi) = 0;
   /// At the end of an epoch (after every update at t): the posterior nominal and covariance. May come twice for one
   /// epoch (a late GNSS fix applied after the epoch was emitted): the last call is what the next predict starts from.
   virtual void on_epoch_end(double t, const Nominal& post, const MatN& P_post) = 0;
+  /// Whether the epoch ending at t needs P brought to it (Filter::cov_period): a deferred span is otherwise
+  /// carried on and that epoch gets no on_epoch_end. Default: every epoch.
+  virtual bool wants_covariance(double /*t*/) { return true; }
   /// Each applied update between on_predict and the next one (UpdateObserver, ekf.hpp); ignored by default.
   void on_update(int, const double*, int, const int*, const double*, const double*) override {}
 };
@@ -80,9 +83,9 @@ class Filter {
   /// Deferred covariance propagation (config `imu.cov_rate_hz`): > 0 propagates P over spans of at least this
   /// many seconds, while every IMU interval is still mechanized. Phi over a span is linearized at the span's start
   /// (the nominal and Earth terms there) with the span's mean specific force resolved in t, and Qd integrates the
-  /// span: the same first-order model as a filter run at the span's rate. 0 (default): every interval. Ignored
-  /// while a recorder is attached (the smoother needs one Phi per interval). P is brought to the current epoch
-  /// before any update (apply) and by flush_predict(); current_P() gives it without committing the span.
+  /// span: the same first-order model as a filter run at the span's rate. 0 (default): every interval. An
+  /// attached recorder gets one on_predict per span (its Phi). P is brought to the current epoch before any
+  /// update (apply) and by flush_predict(); current_P() gives it without committing the span.
   double cov_period = 0.0;
 
   /// Propagates over one IMU interval with raw samples s0 -> s1 (dt = s1.time - s0.time > 0).
@@ -96,7 +99,7 @@ class Filter {
     // Linearize at the start of the interval (the paper's Phi_k at z^_k|k and u~_k).
     const Vec3 f_mean = 0.5 * (p.f0 + p.f1);
     // Deferred unless the interval alone fills the span (an IMU at or below the covariance rate: the plain path).
-    const bool defer = cov_period > 0.0 && !recorder && (pend_dt_ > 0.0 || 1.5 * p.dt < cov_period);
+    const bool defer = cov_period > 0.0 && (pend_dt_ > 0.0 || 1.5 * p.dt < cov_period);
     if (defer) {
       const EarthTerms e0 = earth_terms(x.nav);
       if (!(pend_dt_ > 0.0)) {
@@ -108,6 +111,7 @@ class Filter {
       }
       pend_cf_ += (x.nav.C_t_s * f_mean) * p.dt;
       pend_dt_ += p.dt;
+      pend_t1_ = s1.time;
       trig_lat_ = x.nav.lat;
       trig_s_ = e0.sl;
       trig_c_ = e0.cl;
@@ -144,6 +148,13 @@ class Filter {
   /// Applies the deferred propagation, if any, to P.
   void flush_predict() {
     if (!(pend_dt_ > 0.0)) return;
+    if (recorder) {
+      MatN Phi;
+      predict_span(ekf.P, &Phi);
+      pend_dt_ = 0.0;
+      recorder->on_predict(pend_t1_, x, ekf.P, Phi);
+      return;
+    }
     predict_span(ekf.P);
     pend_dt_ = 0.0;
   }
@@ -279,7 +290,7 @@ class Filter {
   }
 
  private:
-  void predict_span(MatN& P) const {
+  void predict_span(MatN& P, MatN* Phi_out = nullptr) const {
     const Vec3 f_s = pend_x_.nav.C_t_s.transpose() * (pend_cf_ / pend_dt_);
     if (dense_reference) {
       const MatN F = error_dynamics_F<L>(pend_x_, f_s, pend_pn_);
@@ -287,10 +298,12 @@ class Filter {
       discretize<L>(F, pend_qc_, pend_dt_, Phi, Qd);
       P = Phi * P * Phi.transpose() + Qd;
       P = 0.5 * (P + P.transpose()).eval();
+      if (Phi_out) *Phi_out = Phi;
     } else {
       SparsePhi<L> phi;
       transition_sparse<L>(pend_x_, f_s, pend_pn_, pend_e_, pend_dt_, phi);
       predict_sparse<L>(P, phi, pend_qc_, pend_dt_);
+      if (Phi_out) *Phi_out = phi.dense();
     }
   }
 
@@ -302,6 +315,7 @@ class Filter {
   VecN pend_qc_ = VecN::Zero();
   Vec3 pend_cf_ = Vec3::Zero();
   double pend_dt_ = 0.0;
+  double pend_t1_ = 0.0;  // the span's end (the last propagated sample's time)
 };
 
 }  // namespace phonenav

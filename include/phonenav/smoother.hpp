@@ -79,6 +79,7 @@ struct SmoothStats {
   int forward_passes = 0;          // 1, or 2 when the bank ran (bank pass + recorded pass)
   int hypothesis = -1;             // the recorded hypothesis (the bank's winner), -1 without a bank
   long records = 0;                // recorded epochs (from initialization to the end)
+  long folded = 0;  // adjoint form: of which folded into the next record (a predict that needs only its Phi)
   long rows = 0;                   // smoothed rows written
   SmootherForm form = SmootherForm::Adjoint;  // the form that ran (SmoothOptions::form)
   long rts_epochs = 0;  // adjoint form: epochs stepped by RTS (the converging start, P changed outside the updates)
