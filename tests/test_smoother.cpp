@@ -9,6 +9,7 @@
 #include <atomic>
 #include <cstdlib>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <thread>
@@ -650,6 +651,7 @@ TEST(Smoother, AdjointFoldedPredictsEqualRts) {
   sc.imu_rate_hz = 100.0;
   const sim::SimOutput sim = sim::simulate(sc, 22);
   const long epochs = static_cast<long>(sim.imu.samples.size());
+  std::map<std::pair<int, double>, RunResult> every;  // adjoint rows with the covariance every interval
   for (FilterKind kind : {FilterKind::Aligned, FilterKind::Standard})
     for (double cov_rate : {0.0, 20.0})
     for (double rate : {1.0, 10.0}) {
@@ -700,9 +702,26 @@ TEST(Smoother, AdjointFoldedPredictsEqualRts) {
         EXPECT_GT(sa.records, epochs * 9 / 10);
         EXPECT_GT(sa.folded, al ? sa.records / 2 : sa.records / 5);
         EXPECT_LT(sa.record_bytes, (al ? 0.4 : 0.9) * sr.record_bytes);
+        every[{static_cast<int>(kind), rate}] = ra;
       } else {
         EXPECT_LT(sa.records, epochs / 4);  // ~20 Hz of 100
         EXPECT_LT(sa.record_bytes, 0.9 * sr.record_bytes);
+        // The deferred covariance (the forward filter's own model at 20 Hz) moves the smoothed rows by a small
+        // part of their SD only (docs/performance.md: the forward filter's, 0.015 SD).
+        const RunResult& e = every.at({static_cast<int>(kind), rate});
+        ASSERT_EQ(e.epochs.size(), ra.epochs.size());
+        double worst = 0;
+        for (std::size_t i = 0; i < ra.epochs.size(); ++i) {
+          const NavEpoch &a = ra.epochs[i], &b = e.epochs[i];
+          if (a.status == NavStatus::Uninitialized || a.time < 60.0) continue;
+          const Vec3 dp = earth::ned_offset(earth::Geodetic{a.x.nav.lat, a.x.nav.lon, a.x.nav.h},
+                                            earth::Geodetic{b.x.nav.lat, b.x.nav.lon, b.x.nav.h});
+          for (int k = 0; k < 3; ++k) worst = std::max(worst, std::abs(dp(k)) / b.pos_sd(k));
+          const Vec3 da = Log(a.x.nav.C_t_s * b.x.nav.C_t_s.transpose());
+          worst = std::max(worst, da.norm() / b.phone_sd.minCoeff());
+        }
+        std::printf("  covariance at 20 Hz against every interval, t >= 60 s: rows move by %.3f SD at most\n", worst);
+        EXPECT_LT(worst, 0.1);
       }
       EXPECT_LT(dpos, 0.1);
       EXPECT_LT(datt, 5e-4);

@@ -25,11 +25,13 @@
 // first forward pass finds the winner; the recorded pass re-runs that hypothesis alone from the start
 // (bank.force_hypothesis), which reproduces the winner's history exactly (hypotheses are independent filters).
 //
-// Memory: each epoch's record (doubles: nominal, P^-, Phi by its known sparsity, P^+ only where an update changed
-// it) goes to a stack that keeps at most SmoothOptions::memory_budget_bytes in RAM and spills older chunks to an
-// unlinked temporary file (sequential writes forward, chunk reads backward, the file shrinks as it is read). The
-// smoothed rows are reversed through a second such stack. Resident memory is therefore bounded by the budgets
-// whatever the trip length; disk use is ~3 kB per IMU epoch (docs/smoother.md).
+// Memory: the recorded pass propagates P over the forward filter's own spans (imu.cov_rate_hz) and records the
+// span ends, the updated epochs and those with a row. Each record (doubles: Phi by its known sparsity, and only
+// what the chosen form's backward pass reads of nominal, P^-, P^+ and the updates; docs/smoother.md, Storage) goes
+// to a stack that keeps at most SmoothOptions::memory_budget_bytes in RAM and spills older chunks to an unlinked
+// temporary file (sequential writes forward, chunk reads backward, the file shrinks as it is read). The smoothed
+// rows are reversed through a second such stack. Resident memory is therefore bounded by the budgets whatever the
+// trip length; disk use is ~3 kB per row-carrying epoch, ~2 kB per other record (docs/smoother.md).
 #pragma once
 
 #include <cmath>
