@@ -552,6 +552,50 @@ TEST(Smoother, ResetChoiceIsSecondOrder) {
 // 200 s, so the filter re-accepts it by widening P (gnss.reaccept_after): that epoch's P changed outside the
 // reported updates and must be stepped by RTS. If the recorder's check missed it (mutation tried: the adjoint recursion stepping it) the two
 // forms part by 63 m there. Both layouts.
+// The largest differences between two smoothed runs' rows (same times): position (m), phone attitude and mount
+// (rad), and every SD column (relative; the adjoint form computes only the entries of P^s that the rows read, so a
+// NaN on one side only is a failure).
+struct RowsDiff {
+  long n = 0;
+  double dpos = 0, datt = 0, dsd = 0;
+};
+RowsDiff compare_rows(const RunResult& ra, const RunResult& rr, FilterKind kind) {
+  RowsDiff d;
+  if (ra.epochs.size() != rr.epochs.size()) {
+    ADD_FAILURE() << "rows " << ra.epochs.size() << " vs " << rr.epochs.size();
+    d.dpos = d.datt = d.dsd = kNaN;
+    return d;
+  }
+  for (std::size_t i = 0; i < ra.epochs.size(); ++i) {
+    const NavEpoch &a = ra.epochs[i], &b = rr.epochs[i];
+    if (a.status == NavStatus::Uninitialized) continue;
+    EXPECT_EQ(a.time, b.time);
+    d.dpos = std::max(d.dpos, earth::ned_offset(earth::Geodetic{a.x.nav.lat, a.x.nav.lon, a.x.nav.h},
+                                                earth::Geodetic{b.x.nav.lat, b.x.nav.lon, b.x.nav.h})
+                                  .norm());
+    d.datt = std::max(d.datt, Log(a.x.nav.C_t_s * b.x.nav.C_t_s.transpose()).norm());
+    if (kind == FilterKind::Aligned) d.datt = std::max(d.datt, Log(a.x.C_b_s * b.x.C_b_s.transpose()).norm());
+    const Vec3 dyn_a(a.dyn.acc_lon_sd, a.dyn.acc_lat_sd, a.dyn.yaw_rate_sd),
+        dyn_b(b.dyn.acc_lon_sd, b.dyn.acc_lat_sd, b.dyn.yaw_rate_sd);
+    const Vec3 dyn2_a(a.dyn.acc_vert_sd, a.dyn.grade_sd, a.dyn.bank_sd),
+        dyn2_b(b.dyn.acc_vert_sd, b.dyn.grade_sd, b.dyn.bank_sd);
+    for (const auto& [u, v] :
+         {std::pair{a.pos_sd, b.pos_sd}, {a.vel_sd, b.vel_sd}, {a.phone_sd, b.phone_sd}, {a.ba_sd, b.ba_sd},
+          {a.bg_sd, b.bg_sd}, {a.vehicle_sd, b.vehicle_sd}, {a.mount_sd, b.mount_sd}, {dyn_a, dyn_b},
+          {dyn2_a, dyn2_b}})
+      for (int k = 0; k < 3; ++k) {
+        if (std::isfinite(u(k)) != std::isfinite(v(k))) {
+          ADD_FAILURE() << "row " << i << " t " << a.time << ": an SD finite on one side only";
+          d.dsd = kNaN;
+          return d;
+        }
+        if (std::isfinite(u(k))) d.dsd = std::max(d.dsd, std::abs(u(k) / v(k) - 1.0));
+      }
+    ++d.n;
+  }
+  return d;
+}
+
 TEST(Smoother, AdjointFormEqualsRts) {
   sim::Scenario sc = sim::default_scenario();
   sc.duration_s = 300.0;
@@ -582,34 +626,9 @@ TEST(Smoother, AdjointFormEqualsRts) {
       if (jump == 3) ro.output_rate_hz = 1.0;
       const RunResult ra = run_smoothed(imu, g, cfg, ro, nullptr, adj, &sa);
       const RunResult rr = run_smoothed(imu, g, cfg, ro, nullptr, rts, &sr);
-      ASSERT_EQ(ra.epochs.size(), rr.epochs.size());
-      double dpos = 0, datt = 0, dsd = 0;
-      long n = 0;
-      for (std::size_t i = 0; i < ra.epochs.size(); ++i) {
-        const NavEpoch &a = ra.epochs[i], &b = rr.epochs[i];
-        if (a.status == NavStatus::Uninitialized) continue;
-        ASSERT_EQ(a.time, b.time);
-        dpos = std::max(dpos, earth::ned_offset(earth::Geodetic{a.x.nav.lat, a.x.nav.lon, a.x.nav.h},
-                                         earth::Geodetic{b.x.nav.lat, b.x.nav.lon, b.x.nav.h})
-                                  .norm());
-        datt = std::max(datt, Log(a.x.nav.C_t_s * b.x.nav.C_t_s.transpose()).norm());
-        if (kind == FilterKind::Aligned)
-          datt = std::max(datt, Log(a.x.C_b_s * b.x.C_b_s.transpose()).norm());
-        // Every SD column of a row (the adjoint form computes only the entries of P^s that the rows read).
-        const Vec3 dyn_a(a.dyn.acc_lon_sd, a.dyn.acc_lat_sd, a.dyn.yaw_rate_sd),
-            dyn_b(b.dyn.acc_lon_sd, b.dyn.acc_lat_sd, b.dyn.yaw_rate_sd);
-        const Vec3 dyn2_a(a.dyn.acc_vert_sd, a.dyn.grade_sd, a.dyn.bank_sd),
-            dyn2_b(b.dyn.acc_vert_sd, b.dyn.grade_sd, b.dyn.bank_sd);
-        for (const auto& [u, v] :
-             {std::pair{a.pos_sd, b.pos_sd}, {a.vel_sd, b.vel_sd}, {a.phone_sd, b.phone_sd}, {a.ba_sd, b.ba_sd},
-              {a.bg_sd, b.bg_sd}, {a.vehicle_sd, b.vehicle_sd}, {a.mount_sd, b.mount_sd}, {dyn_a, dyn_b},
-              {dyn2_a, dyn2_b}})
-          for (int k = 0; k < 3; ++k) {
-            ASSERT_EQ(std::isfinite(u(k)), std::isfinite(v(k))) << "row " << i << " t " << a.time;
-            if (std::isfinite(u(k))) dsd = std::max(dsd, std::abs(u(k) / v(k) - 1.0));
-          }
-        ++n;
-      }
+      const RowsDiff rd = compare_rows(ra, rr, kind);
+      const long n = rd.n;
+      const double dpos = rd.dpos, datt = rd.datt, dsd = rd.dsd;
       std::printf("%s, %s: adjoint vs RTS over %ld rows (%ld epochs stepped by RTS): position %.1e m, attitude "
                   "%.1e rad, SD relative %.1e at most; records %.0f / %.0f bytes per epoch\n",
                   kind == FilterKind::Aligned ? "aligned" : "standard",
@@ -666,26 +685,9 @@ TEST(Smoother, AdjointFoldedPredictsEqualRts) {
       ro.output_rate_hz = rate;
       const RunResult ra = run_smoothed(sim.imu, sim.gnss, cfg, ro, nullptr, adj, &sa);
       const RunResult rr = run_smoothed(sim.imu, sim.gnss, cfg, ro, nullptr, rts, &sr);
-      ASSERT_EQ(ra.epochs.size(), rr.epochs.size());
-      double dpos = 0, datt = 0, dsd = 0;
-      long n = 0;
-      for (std::size_t i = 0; i < ra.epochs.size(); ++i) {
-        const NavEpoch &a = ra.epochs[i], &b = rr.epochs[i];
-        if (a.status == NavStatus::Uninitialized) continue;
-        ASSERT_EQ(a.time, b.time);
-        dpos = std::max(dpos, earth::ned_offset(earth::Geodetic{a.x.nav.lat, a.x.nav.lon, a.x.nav.h},
-                                         earth::Geodetic{b.x.nav.lat, b.x.nav.lon, b.x.nav.h})
-                                  .norm());
-        datt = std::max(datt, Log(a.x.nav.C_t_s * b.x.nav.C_t_s.transpose()).norm());
-        if (kind == FilterKind::Aligned) datt = std::max(datt, Log(a.x.C_b_s * b.x.C_b_s.transpose()).norm());
-        for (const auto& [u, v] : {std::pair{a.pos_sd, b.pos_sd}, {a.vel_sd, b.vel_sd}, {a.phone_sd, b.phone_sd},
-                                   {a.bg_sd, b.bg_sd}, {a.vehicle_sd, b.vehicle_sd}, {a.mount_sd, b.mount_sd}})
-          for (int k = 0; k < 3; ++k) {
-            ASSERT_EQ(std::isfinite(u(k)), std::isfinite(v(k))) << "row " << i << " t " << a.time;
-            if (std::isfinite(u(k))) dsd = std::max(dsd, std::abs(u(k) / v(k) - 1.0));
-          }
-        ++n;
-      }
+      const RowsDiff rd = compare_rows(ra, rr, kind);
+      const long n = rd.n;
+      const double dpos = rd.dpos, datt = rd.datt, dsd = rd.dsd;
       std::printf("%s, 100 Hz IMU, covariance at %s, rows at %.0f Hz: %ld of %ld IMU epochs recorded, %ld of "
                   "them folded; records %.1f / %.1f MB (adjoint / RTS); rows differ by position %.1e m, attitude "
                   "%.1e rad, SD relative %.1e at most\n",

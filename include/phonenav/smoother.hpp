@@ -56,7 +56,7 @@ enum class SmootherReset {
 
 /// How the backward pass is computed (docs/smoother.md). Both give the same smoothed states and covariances (to
 /// rounding, and the second-order reset term below); Adjoint's backward pass is 15-20 % faster with a row at every
-/// epoch and about 1.8 times faster with rows at 1 Hz (bench/bench_smoother.cpp).
+/// epoch and 1.7-2.1 times faster with rows at 1 Hz (bench/bench_smoother.cpp), and its records are smaller.
 enum class SmootherForm {
   Adjoint,  // modified Bryson-Frazier: adjoint recursion over the recorded updates, no P^- inverse (default)
   Rts,      // Rauch-Tung-Striebel: one P^- solve per epoch
