@@ -251,15 +251,18 @@ const double* get_nominal(const double* p, Nominal& x) {
   std::memcpy(x.b_g.data(), p, 3 * sizeof(double));
   return p + 3;
 }
+// The upper triangle column by column (each column's part is contiguous in Eigen's column-major storage).
 template <int N>
 void put_upper(const Eigen::Matrix<double, N, N>& P, std::vector<double>& b) {
-  for (int j = 0; j < N; ++j)
-    for (int i = 0; i <= j; ++i) b.push_back(P(i, j));
+  for (int j = 0; j < N; ++j) b.insert(b.end(), P.data() + N * j, P.data() + N * j + j + 1);
 }
 template <int N>
 const double* get_upper(const double* p, Eigen::Matrix<double, N, N>& P) {
-  for (int j = 0; j < N; ++j)
-    for (int i = 0; i <= j; ++i) P(i, j) = P(j, i) = *p++;
+  for (int j = 0; j < N; ++j) {
+    std::memcpy(P.data() + N * j, p, sizeof(double) * (j + 1));
+    p += j + 1;
+  }
+  P.template triangularView<Eigen::StrictlyLower>() = P.transpose();  // reads only the upper triangle
   return p;
 }
 
