@@ -248,6 +248,7 @@ class Engine {
     NavSummary s = sum_;
     if (best_ >= 0) s.counters = hyps_[best_].f.counters;
     s.bank = bank_;
+    if (bank_running_ && s.bank.final_weights.empty()) s.bank.final_weights = weights_;  // never settled: now's
     return s;
   }
   std::vector<double> covariance() const {

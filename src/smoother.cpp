@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -453,7 +454,8 @@ class Recorder final : public StepRecorder<L::N> {
   }
   /// The navigator's epoch (emitted after on_epoch_end): flags, IMU sample, hypothesis; `output`: a row is due.
   void meta(const NavEpoch& e, bool output) {
-    if (!have_ || r_->t != e.time) {  // inside a deferred span: not recorded (and no row, see wants_covariance)
+    if (!have_) return;  // not recording yet (the bank still running: no recorder attached)
+    if (r_->t != e.time) {  // inside a deferred span: not recorded, and no row is due (wants_covariance)
       if (output) throw Error("smoother: internal error: a row is due at an epoch that was not recorded");
       return;
     }
@@ -1063,9 +1065,18 @@ RunResult run_smoothed(const ImuReaderFactory& imu, const GnssSeries& gnss, cons
     st.bank_pass_s = since(t0);
     st.bank_pass_cpu_s = cpu_now() - c0;
     ++st.forward_passes;
-    if (bank_summary->bank.winner >= 0) {
-      rc.bank_force_hypothesis = bank_summary->bank.winner;
-      st.hypothesis = bank_summary->bank.winner;
+    const BankResult& b = bank_summary->bank;
+    int pick = b.winner;
+    if (pick < 0 && !b.final_weights.empty()) {
+      // The bank never settled (a short trip): the hypothesis weighed highest at the end, the one the forward
+      // run's last rows come from. Left running, the recorded pass would record nothing until the bank settles,
+      // and the rows due before that would be lost.
+      pick = static_cast<int>(std::max_element(b.final_weights.begin(), b.final_weights.end()) -
+                              b.final_weights.begin());
+    }
+    if (pick >= 0) {
+      rc.bank_force_hypothesis = pick;
+      st.hypothesis = pick;
     }
   }
   SpillStack recs(so.memory_budget_bytes, so.spill_dir);

@@ -442,6 +442,38 @@ TEST(Smoother, StandardFilterSmoothsWithTheSameRows) {
 
 // The spill store: with a tiny RAM budget the records go to the temporary file and come back identical (the
 // smoothed rows are bit-identical to an all-in-RAM run).
+// Trips too short for the yaw bank to settle. The recorded pass re-runs the hypothesis weighed highest at the end
+// (run alone from the start), so no row the forward run writes is lost (before, 41 and 121 rows of the 16 and 20 s
+// trips were). 8 s: never initialized (no records, all rows uninitialized); 30 s: the bank settles.
+TEST(Smoother, BankUnsettledTripStillSmooths) {
+  for (double dur : {8.0, 16.0, 20.0, 30.0}) {
+    sim::Scenario sc = sim::default_scenario();
+    sc.duration_s = dur;
+    const sim::SimOutput sim = sim::simulate(sc, 31);
+    for (double rate : {0.0, 1.0}) {
+      RunOptions ro;
+      ro.output_rate_hz = rate;
+      SmoothStats st;
+      RunResult fw, sm;
+      ASSERT_NO_THROW(fw = run_filter(sim.imu, sim.gnss, default_config(), ro));
+      ASSERT_NO_THROW(sm = run_smoothed(sim.imu, sim.gnss, default_config(), ro, nullptr, {}, &st));
+      long init_f = 0, init_s = 0;
+      for (const NavEpoch& e : fw.epochs) init_f += e.status != NavStatus::Uninitialized;
+      for (const NavEpoch& e : sm.epochs) init_s += e.status != NavStatus::Uninitialized;
+      std::printf("%.0f s trip, rows %s: bank settled %d, recorded hypothesis %d, %ld epochs recorded; rows %zu "
+                  "(%ld initialized), forward %zu (%ld)\n",
+                  dur, rate > 0 ? "at 1 Hz" : "every epoch", fw.summary.bank.settled ? 1 : 0, st.hypothesis,
+                  st.records, sm.epochs.size(), init_s, fw.epochs.size(), init_f);
+      ASSERT_EQ(sm.epochs.size(), fw.epochs.size());
+      for (std::size_t i = 0; i < sm.epochs.size(); ++i) EXPECT_EQ(sm.epochs[i].time, fw.epochs[i].time);
+      EXPECT_GE(init_s, init_f);  // the backfill may start rows earlier, never later
+      if (init_f > 0) {
+        EXPECT_GE(st.hypothesis, 0);
+      }
+    }
+  }
+}
+
 TEST(Smoother, SpillToDiskGivesIdenticalRows) {
   sim::Scenario sc = sim::default_scenario();
   sc.duration_s = 200.0;

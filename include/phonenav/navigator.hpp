@@ -80,7 +80,7 @@ struct BankResult {
   double winner_weight = kNaN;
   double start_time = kNaN, end_time = kNaN;
   int size = 0;
-  std::vector<double> final_weights;
+  std::vector<double> final_weights;  // when the bank ended, or (still running) at the last epoch
 };
 
 /// One detected handling event (docs/handling.md). Times in s; NaN while not reached.
