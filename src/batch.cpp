@@ -22,6 +22,7 @@
 #include "phonenav/io/formats.hpp"
 #include "phonenav/nav_output.hpp"
 #include "phonenav/run.hpp"
+#include "phonenav/row_schedule.hpp"
 
 namespace phonenav::batch {
 
@@ -431,17 +432,12 @@ TripRow process_trip(const TripSpec& trip, const std::string& out_dir, const Tri
     if (o.detect_events) {
       // Every epoch to the detector, nav.csv at its rate (run_filter's rule), as `phonenav run --events`.
       det = std::make_unique<EventDetector>(o.events);
-      const double period = o.output_rate_hz > 0.0 ? 1.0 / o.output_rate_hz : 0.0;
-      double next_out = -1e300;
+      RowSchedule rows(o.output_rate_hz > 0.0 ? 1.0 / o.output_rate_hz : 0.0);
       res = run_filter(in.imu, in.gnss, o.config, ro, [&](const NavEpoch& e) {
         det->push(e);
         for (auto& x : det->take()) events.push_back(x);
         last = e;
-        if (period > 0.0) {
-          if (e.time + 1e-9 < next_out) return;
-          next_out = (std::floor(e.time / period + 1e-9) + 1.0) * period;
-        }
-        w.write(e);
+        if (rows.select(e.time)) w.write(e);
       });
       det->finish();
       for (auto& x : det->take()) events.push_back(x);

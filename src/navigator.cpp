@@ -14,6 +14,7 @@
 #include "phonenav/error.hpp"
 #include "phonenav/models/gnss.hpp"
 #include "phonenav/models/pseudo.hpp"
+#include "phonenav/row_schedule.hpp"
 
 namespace phonenav {
 
@@ -263,7 +264,7 @@ class Engine {
   void on_epoch(std::function<void(const NavEpoch&)> cb, NavEpochSelect sel) {
     cb_ = std::move(cb);
     sel_ = sel;
-    next_out_ = -1e300;
+    rows_ = RowSchedule(sel.period_s);
   }
   void set_recorder(StepRecorder<N>* r) {
     recorder_ = r;
@@ -989,11 +990,7 @@ class Engine {
 
   bool selected() {
     if (!sel_.keep_uninitialized && epoch_.status == NavStatus::Uninitialized) return false;
-    if (sel_.period_s > 0.0) {
-      if (epoch_.time + 1e-9 < next_out_) return false;
-      next_out_ = (std::floor(epoch_.time / sel_.period_s + 1e-9) + 1.0) * sel_.period_s;
-    }
-    return true;
+    return rows_.select(epoch_.time);
   }
 
   void emit() {
@@ -1067,7 +1064,7 @@ class Engine {
   NavSummary sum_;
   std::function<void(const NavEpoch&)> cb_;
   NavEpochSelect sel_;
-  double next_out_ = -1e300;
+  RowSchedule rows_;  // sel_.period_s
   StepRecorder<N>* recorder_ = nullptr;
 };
 

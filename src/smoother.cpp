@@ -23,6 +23,7 @@
 #include "phonenav/error_state.hpp"
 #include "phonenav/filter.hpp"
 #include "phonenav/navigator.hpp"
+#include "phonenav/row_schedule.hpp"
 
 namespace phonenav {
 
@@ -388,17 +389,6 @@ bool same_nominal(const Nominal& a, const Nominal& b) {
 // ---------------------------------------------------------------------------------------------------------------
 // The recorder attached to the forward filter. A record is complete only when the next predict starts (a late fix
 // may update an epoch after its end), so the current one is kept aside until then.
-// Which epochs get a row: run_filter's selection (run.cpp) on the forward epochs' times. Shared by the recorded
-// pass's row selection and its recorder (which asks the filter for P only where a row is due).
-struct RowSchedule {
-  double period = 0.0;  // s; 0: every epoch
-  double next = -1e300;
-  bool due(double t) const { return !(period > 0.0) || !(t + 1e-9 < next); }
-  void take(double t) {
-    if (period > 0.0) next = (std::floor(t / period + 1e-9) + 1.0) * period;
-  }
-};
-
 template <class L>
 class Recorder final : public StepRecorder<L::N> {
  public:
@@ -1000,17 +990,14 @@ NavSummary recorded_pass(const ImuReaderFactory& imu, const GnssSeries& gnss, co
                          SmootherForm form, double adjoint_max_sd) {
   Navigator nav(cfg);
   const ImuSample* pushing = nullptr;
-  RowSchedule sched;
-  sched.period = opt.output_rate_hz > 0.0 ? 1.0 / opt.output_rate_hz : 0.0;
+  // run_filter's selection of rows (row_schedule.hpp), shared with the recorder (it asks the filter for P only
+  // where a row is due).
+  RowSchedule sched(opt.output_rate_hz > 0.0 ? 1.0 / opt.output_rate_hz : 0.0);
   Recorder<L> rec(recs, form == SmootherForm::Adjoint, adjoint_max_sd, sched);
   nav.set_recorder(&rec);
   nav.on_epoch([&](const NavEpoch& e) {
     // run_filter's selection of rows, on the forward epochs' times.
-    bool out = !(!opt.keep_uninitialized && e.status == NavStatus::Uninitialized);
-    if (out) {
-      if (!sched.due(e.time)) out = false;
-      else sched.take(e.time);
-    }
+    const bool out = !(!opt.keep_uninitialized && e.status == NavStatus::Uninitialized) && sched.select(e.time);
     if (e.status == NavStatus::Uninitialized) {
       // Before initialization: the raw sample (for the backward extrapolation) and whether a row is due.
       const ImuSample& x = *pushing;
