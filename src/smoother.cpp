@@ -180,10 +180,10 @@ class SpillStack {
 
 // ---------------------------------------------------------------------------------------------------------------
 // One epoch as the backward pass needs it.
-// kAdjoint: the record carries its updates in whitened form (ekf.hpp, UpdateObserver) and they account for the
-// whole change of P from P^- to P^+ (Recorder::flush checks the diagonal), so the adjoint form can step over it.
-// kAdjStep (adjoint form only): the backward pass steps over this epoch by the adjoint recursion (kAdjoint, and the
-// forward attitude/mount SD within SmoothOptions::adjoint_max_sd), so neither P^- nor the prior nominal is stored.
+// kAdjStep (adjoint form only): the backward pass steps over this epoch by the adjoint recursion. The record
+// carries its updates in whitened form (ekf.hpp, UpdateObserver), they account for the whole change of P from P^-
+// to P^+ (Recorder::flush checks the diagonal), and the forward attitude/mount SD is within
+// SmoothOptions::adjoint_max_sd; neither P^- nor the prior nominal is stored.
 // kNoPost: nor P^+ and the posterior nominal: no row is due here and the next epoch is kAdjStep too, so nothing
 // reads them (only rows, the RTS step and its conversion back do). Both are decided when the record is written.
 enum : unsigned {
@@ -193,9 +193,8 @@ enum : unsigned {
   kGnss = 8,
   kGap = 16,
   kDensePhi = 32,
-  kAdjoint = 64,
-  kAdjStep = 128,
-  kNoPost = 256
+  kAdjStep = 64,
+  kNoPost = 128
 };
 
 // Whether the forward filter has converged enough for the adjoint form (SmoothOptions::adjoint_max_sd): attitude
@@ -471,7 +470,6 @@ class Recorder final : public StepRecorder<L::N> {
       bool ok = true;
       for (int i = 0; i < N && ok; ++i)
         ok = std::abs(r.P_post(i, i) - (r.P_prior(i, i) - wsum_(i))) <= 1e-9 * r.P_prior(i, i);
-      if (ok) r.flags |= kAdjoint;
       if (ok && adjoint_converged<L>(r.P_post, max_var_)) r.flags |= kAdjStep;
     }
     write_held(&r);
@@ -738,7 +736,7 @@ SmoothedStart<L> backward_rts(SpillStack& recs, SpillStack& rows, const FilterCo
 // posterior, smoothed d = -P^+ lam, P^s = P^+ - P^+ Lam P^+. Backward over an update (W, H~, z; P <- P - W W^T):
 //   lam <- lam - H~^T (W^T lam + z),   Lam <- (I - W H~)^T Lam (I - W H~) + H~^T H~
 // and over a predict: lam <- Phi^T lam, Lam <- Phi^T Lam Phi. No P^- inverse; Qd is not needed. An epoch whose P
-// changed other than by its reported updates (no kAdjoint) is stepped by RTS and converted back (P^+ inverse there).
+// changed other than by its reported updates (no kAdjStep) is stepped by RTS and converted back (P^+ inverse there).
 
 // One update of the adjoint recursion: A rows over K columns (compile-time for the common shapes, Eigen::Dynamic
 // otherwise; a, k are the run-time sizes). With E = Lam W H~ (non-zero only in the columns cols),
