@@ -23,6 +23,7 @@ struct FieldArgs {
   std::string data = "../shared/data", out = "out/paper/field", markdown, config;
   std::uint64_t seed = 1;
   int threads = 0, random_rotations = 8;
+  double acc_floor = studies::FieldOptions{}.reference_acc_floor;
   bool no_outage = false, no_equivariance = false, quiet = false;
 };
 
@@ -35,6 +36,7 @@ int fieldstudy_cmd(const FieldArgs& a) {
   }
   if (!a.config.empty()) opt.cfg = load_config_yaml(a.config);
   opt.seed = a.seed;
+  opt.reference_acc_floor = a.acc_floor;
   opt.threads = a.threads;
   opt.outage = !a.no_outage;
   opt.equivariance = !a.no_equivariance;
@@ -66,6 +68,10 @@ Registrar reg("fieldstudy", [](CLI::App& app, int* rc) {
   s->add_option("--seed", a->seed, "seed of the phone-grade GNSS noise")->capture_default_str();
   s->add_option("--threads", a->threads, "worker threads (0: all cores)")->capture_default_str();
   s->add_option("--random-rotations", a->random_rotations, "random rotations in the equivariance check")
+      ->capture_default_str();
+  s->add_option("--reference-acc-floor", a->acc_floor,
+                 "floor on the reference-grade fixes' accuracies (RTK, u-blox), m and m/s; 0: as read")
+      ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   s->add_flag("--no-outage", a->no_outage, "skip the GNSS outage study");
   s->add_flag("--no-equivariance", a->no_equivariance, "skip the rotated-IMU equivariance check");

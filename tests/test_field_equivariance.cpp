@@ -138,6 +138,39 @@ int run_cli(const std::string& args, std::string& output) {
 
 }  // namespace
 
+// The RTK fixes with their own ~1 cm accuracies, as `phonenav run` reads them, or floored at 2 cm: the filter made
+// of them must stay near the reference (it once diverged to 14-15 m at 2-5 cm, docs/field.md). Bounds: the reference
+// positions are these fixes, so a filter that follows them is within decimetres; 0.5 m is far from divergence and
+// above the 0.2 m floor's own 0.30 m.
+TEST(FieldStudy, RtkAccuraciesAsReadDoNotDiverge) {
+  PHONENAV_REQUIRE_DATA("rtklibexplorer_drive0708/imu_1934_gpst.csv");
+  for (const double floor : {0.0, 0.02}) {
+    SCOPED_TRACE("reference_acc_floor " + std::to_string(floor));
+    studies::FieldOptions opt;
+    opt.data_dir = shared_data().string();
+    opt.reference_acc_floor = floor;
+    opt.outage = false;
+    opt.equivariance = false;
+    opt.threads = 2;
+    const studies::FieldResult r = studies::run_field_study(opt);
+    bool seen = false;
+    for (const auto& c : r.summary["cases"]) {
+      if (c["dataset"] != "rtklibexplorer_drive0708" || c["variant"] != "reference") continue;
+      seen = true;
+      std::printf("RTK accuracies floored at %.2f m: horizontal position RMSE %.3f m, velocity %.3f m/s, yaw vs "
+                  "course %.2f deg, mount vs author %.2f deg\n",
+                  floor, c["hpos_rmse_m"].get<double>(), c["vel_rmse_mps"].get<double>(),
+                  c["vehicle_yaw_vs_course_rmse_deg"].get<double>(), c["mount_vs_reference_deg"].get<double>());
+      EXPECT_TRUE(c["mount_converged"].get<bool>());
+      EXPECT_LT(c["hpos_rmse_m"].get<double>(), 0.5);
+      EXPECT_LT(c["vel_rmse_mps"].get<double>(), 0.3);
+      EXPECT_LT(c["vehicle_yaw_vs_course_rmse_deg"].get<double>(), 2.0);
+      EXPECT_LT(c["mount_vs_reference_deg"].get<double>(), 2.0);
+    }
+    EXPECT_TRUE(seen);
+  }
+}
+
 TEST(FieldStudyCli, NoDatasetIsAnInputError) {
   const auto empty = std::filesystem::temp_directory_path() / ("phonenav_field_empty_" + std::to_string(::getpid()));
   std::filesystem::create_directories(empty);

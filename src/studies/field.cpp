@@ -446,7 +446,8 @@ std::string make_markdown(const json& j) {
     << "); do not edit by hand. Datasets: `" << j["data_dir"].get<std::string>()
     << "` (SOURCE.md of each). Degraded GNSS: " << j["degrade"]["description"].get<std::string>()
     << ". The reference-grade fixes' accuracies are floored at " << f(j["reference_acc_floor"], 2)
-    << " m and m/s before use (the RTK's 1 cm would make the gate reject half of them).\n\n";
+    << " m and m/s before use (as read, the RTK's ~1 cm pull the position onto the reference and bend the attitude: "
+       "docs/field.md, Findings).\n\n";
   o << "### Table I beside the paper's\n\n";
   o << "The paper's Table I is the RMSE of the *vehicle* Euler angles against a Microstrain reference aligned to the "
        "car, 25 min of driving per phone. Neither dataset here has a vehicle-attitude reference: for "

@@ -96,10 +96,10 @@ struct FieldOptions {
   io::DegradeOptions degrade;               ///< the phone-grade GNSS (defaults: formats.hpp, docs/readers.md)
   std::uint64_t seed = 1;                   ///< degrade_gnss seed
   int threads = 0;
-  /// Floor on the accuracies of the reference-grade fixes (h_acc, v_acc m; speed_acc m/s) in the runs on them: the
+  /// Floor on the accuracies of the reference-grade fixes (h_acc, v_acc m; speed_acc m/s) in the runs on them. The
   /// RTK solution's ~1 cm / 0.05 m/s are far below what the IMU time tag (uncertain at 0.1 s, SOURCE.md) and the
-  /// vibration allow: as read, the chi-square gate rejects half of the RTK positions (0.90 m RMSE); floored at 2 or
-  /// 5 cm the filter diverges (15 m); 0.1 / 0.2 / 0.5 / 1 m give 0.71 / 0.29 / 0.44 / 0.60 m. 0: as read.
+  /// vibration allow: as read they pull the position onto the reference (0.07 m) and bend the attitude (yaw vs
+  /// course 0.78 deg); 0.2 m gives 0.30 m and 0.51 deg (docs/field.md, Findings, measured per floor). 0: as read.
   double reference_acc_floor = 0.2;
   double course_min_speed_mps = 3.0;        ///< vehicle yaw vs RTK course / pitch vs grade only above this speed
   bool outage = true;                       ///< rtklibexplorer: 60 s outages from 240 s, aligned vs standard
