@@ -791,18 +791,39 @@ void adjoint_predict(const EpochRecord<L>& r, Eigen::Matrix<double, L::N, 1>& la
     lam = (r.Phi.transpose() * lam).eval();
     const MatN Y = Lam * r.Phi;
     Lam.noalias() = r.Phi.transpose() * Y;
-  } else {
-    // Phi's rows 0..8 are full (over the columns r, v, psi, ba, bg), the others diagonal.
-    const auto top = r.Phi.template topRows<9>();
-    Eigen::Matrix<double, N, 1> l2 = top.transpose() * lam.template head<9>();
-    for (int j = 9; j < N; ++j) l2(j) += r.Phi(j, j) * lam(j);
-    lam = l2;
-    MatN Y = Lam.template leftCols<9>().lazyProduct(top);  // Lam Phi
-    for (int j = 9; j < N; ++j) Y.col(j) += r.Phi(j, j) * Lam.col(j);
-    Lam = top.transpose().lazyProduct(Y.template topRows<9>());  // Phi^T (Lam Phi)
-    for (int j = 9; j < N; ++j) Lam.row(j) += r.Phi(j, j) * Y.row(j);
+    Lam = (0.5 * (Lam + Lam.transpose())).eval();
+    return;
   }
-  Lam = (0.5 * (Lam + Lam.transpose())).eval();
+  // Phi's pattern (phi_col): Phi = [A B~; 0 D] with A = Phi(0:9, 0:9), D diagonal and B~ (9 x M) non-zero only in
+  // the bias columns (B, 9 x NB, from column K0 = L::BA; the mount columns of the top rows are zero). Then
+  //   Phi^T Lam Phi = [A^T L11 A, A^T C; C^T A, B~^T C + D (L21 B~ + L22 D)],  C = L11 B~ + L12 D,
+  // formed by blocks: about two thirds of the multiplications of Phi^T (Lam Phi) over the dense top rows.
+  constexpr int M = N - 9, K0 = L::BA, NB = N - K0, OB = K0 - 9;
+  using Mat9 = Eigen::Matrix<double, 9, 9>;
+  using Mat9M = Eigen::Matrix<double, 9, M>;
+  using MatM = Eigen::Matrix<double, M, M>;
+  const Mat9 A = r.Phi.template topLeftCorner<9, 9>();
+  const Eigen::Matrix<double, 9, NB> B = r.Phi.template block<9, NB>(0, K0);
+  const Eigen::Matrix<double, M, 1> D = r.Phi.diagonal().template tail<M>();
+  Eigen::Matrix<double, N, 1> l2;
+  l2.template head<9>().noalias() = A.transpose() * lam.template head<9>();
+  l2.template tail<M>() = D.cwiseProduct(lam.template tail<M>());
+  l2.template segment<NB>(K0).noalias() += B.transpose() * lam.template head<9>();
+  lam = l2;
+  const Mat9 L11 = Lam.template topLeftCorner<9, 9>();
+  Mat9M C = Lam.template topRightCorner<9, M>() * D.asDiagonal();
+  C.template rightCols<NB>() += L11.lazyProduct(B);
+  const Mat9 L11A = L11.lazyProduct(A);
+  const Mat9 T11 = A.transpose().lazyProduct(L11A);
+  const Mat9M T12 = A.transpose().lazyProduct(C);
+  MatM T22 = D.asDiagonal() * Lam.template bottomRightCorner<M, M>() * D.asDiagonal();
+  T22.template rightCols<NB>() += D.asDiagonal() * Lam.template bottomLeftCorner<M, 9>().lazyProduct(B);
+  T22.template bottomRows<NB>() += B.transpose().lazyProduct(C);
+  static_assert(OB >= 0 && OB + NB == M);
+  Lam.template topLeftCorner<9, 9>() = 0.5 * (T11 + T11.transpose());
+  Lam.template topRightCorner<9, M>() = T12;
+  Lam.template bottomLeftCorner<M, 9>() = T12.transpose();
+  Lam.template bottomRightCorner<M, M>() = 0.5 * (T22 + T22.transpose());
 }
 
 template <class L>
