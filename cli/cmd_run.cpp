@@ -96,8 +96,8 @@ int run_cmd(const RunArgs& a) {
     j["processing"]["realtime_factor"] = span / std::max(1e-9, read_s + filt_s);
   }
   // Warnings: the readers' (repairs such as a skipped truncated last line) and the input checks' (suspected
-  // units, saturation, gaps; input_check.hpp). Always an array, empty when all is well.
-  j["warnings"] = nlohmann::json::array();
+  // units, saturation, gaps; input_check.hpp). Always an array, empty when all is well;
+  // summary_json's own (GNSS positions inconsistent with the filter) come first.
   for (const auto& wmsg : in.warnings()) j["warnings"].push_back(wmsg);
   add_input_check(j, res);
   ev.finish(j);  // events.csv and summary "events"

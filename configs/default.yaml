@@ -49,7 +49,7 @@ bank:
   weight_threshold: 0.99  # the bank ends when one hypothesis holds this share
   min_time_s: 10  # the bank runs at least this long, s
   max_time_s: 100  # the bank ends after this long at the latest, s
-  prune_weight: 1e-06  # hypotheses below this weight are dropped
+  prune_weight: 1e-20  # hypotheses below this weight are dropped (keep it tiny: an uninformative stretch moves the weights by noise alone)
 stationary:
   enabled: true  # zero-velocity and zero-rotation updates and attitude hold while the car stands still
   window_s: 1  # IMU window of the stationary detector, s

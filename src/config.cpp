@@ -64,7 +64,7 @@ const std::vector<Key>& keys() {
       {"weight_threshold", &FilterConfig::bank_weight_threshold, 1.0, "the bank ends when one hypothesis holds this share", "bank"},
       {"min_time_s", &FilterConfig::bank_min_time_s, 1.0, "the bank runs at least this long, s", "bank"},
       {"max_time_s", &FilterConfig::bank_max_time_s, 1.0, "the bank ends after this long at the latest, s", "bank"},
-      {"prune_weight", &FilterConfig::bank_prune_weight, 1.0, "hypotheses below this weight are dropped", "bank"},
+      {"prune_weight", &FilterConfig::bank_prune_weight, 1.0, "hypotheses below this weight are dropped (keep it tiny: an uninformative stretch moves the weights by noise alone)", "bank"},
       {"window_s", &FilterConfig::stat_window_s, 1.0, "IMU window of the stationary detector, s", "stationary"},
       {"gyro_sd_deg_s", &FilterConfig::stat_gyro_sd, kDeg, "stationary: largest per-axis gyro SD over the window, deg/s", "stationary"},
       {"acc_sd_mps2", &FilterConfig::stat_acc_sd, 1.0, "stationary: largest per-axis accelerometer SD over the window, m/s^2", "stationary"},

@@ -199,6 +199,17 @@ nlohmann::json summary_json(const NavSummary& s, const NavEpoch& last, const Fil
   if (s.initialized && s.bank.ran && !s.bank.settled) problems.push_back("yaw-hypothesis bank did not settle (ended at bank.max_time_s)");
   j["problems"] = problems;
   j["ok"] = problems.empty();
+  // A trip can run to the end and still be wrong (a wrong bank winner: positions tens of metres off, most fixes
+  // gated out and the rest re-accepted by force). Normal drives reject almost none (simulated: 0 of ~580;
+  // rtklibexplorer with its 1 cm RTK accuracies as read: 10 %), so a majority rejected is flagged.
+  json warnings = json::array();
+  const ModelCounter& pc = s.counters[static_cast<int>(Model::Position)];
+  const long seen = pc.updates + pc.rejected;
+  if (s.initialized && seen >= kInconsistentMinFixes && pc.rejected > kInconsistentRejectedShare * seen)
+    warnings.push_back("GNSS positions inconsistent with the filter: " + std::to_string(pc.rejected) + " of " +
+                       std::to_string(seen) + " rejected by the gate (" + std::to_string(pc.reaccepted) +
+                       " re-accepted); the alignment (bank winner) or the fixes' accuracies may be wrong");
+  j["warnings"] = warnings;
   return j;
 }
 

@@ -315,3 +315,57 @@ TEST(RowDelay, RunFilterRowsEqualTheNavigatorsWithoutEvents) {
     }
   }
 }
+
+// Position-only GNSS (no speed, no course: GGA-only NMEA, GPX tracks) on default-scenario seed 12: a straight at
+// constant speed from 14 to 40 s tells the yaw hypotheses apart by noise alone. With bank.prune_weight 1e-6 the true
+// one was dropped there, the bank settled on a wrong one and the trip ran with the vehicle yaw 77 deg RMS and the
+// positions 89 m RMS off, exit code 0 and no warning. Now the default is 1e-20, and a summary whose position fixes
+// were mostly gated out warns (nav_output.hpp, kInconsistentRejectedShare). Bounds: the mount within 5 deg (the
+// studies' failed-run threshold), the vehicle yaw within 3 deg RMS after 60 s (measured 0.2); the old setting is
+// run too, as the fault the warning must catch.
+TEST(NavigatorBank, PositionOnlyGnssKeepsTheTrueHypothesisThroughAStraight) {
+  const sim::SimOutput s = drive(12, 150.0);
+  struct Out {
+    double mount_err, yaw_rms;
+    nlohmann::json summary;
+  };
+  auto run = [&](double prune) {
+    FilterConfig cfg = default_config();
+    cfg.use_gnss_speed = false;
+    cfg.use_gnss_course = false;
+    cfg.bank_prune_weight = prune;
+    Navigator nav(cfg);
+    std::size_t g = 0, ti = 0;
+    double se = 0.0;
+    long n = 0;
+    for (const ImuSample& x : s.imu.samples) {
+      nav.push_imu(x);
+      while (g < s.gnss.fixes.size() && s.gnss.fixes[g].time <= x.time) nav.push_gnss(s.gnss.fixes[g++]);
+      const NavEpoch& e = nav.current();
+      if (e.status != NavStatus::Nav || e.time < 60.0) continue;
+      while (ti + 1 < s.truth.size() && s.truth[ti].time < e.time - 1e-9) ++ti;
+      const TruthSample& t = s.truth[ti];
+      if (std::abs(t.time - e.time) > 1e-6) continue;
+      const double dy = std::remainder(e.vehicle.yaw - t.yaw, 2.0 * kPi);
+      se += dy * dy;
+      ++n;
+    }
+    EXPECT_GT(n, 100);
+    const NavSummary sm = nav.summary();
+    EXPECT_TRUE(sm.bank.settled);
+    Out o{mount_error_deg(nav.current().x.C_b_s, s.C_b_s), rad2deg(std::sqrt(se / std::max(n, 1L))),
+          summary_json(sm, nav.current(), cfg)};
+    std::printf("position-only GNSS, seed 12, bank.prune_weight %g: winner %d at %.1f s, mount error %.2f deg, "
+                "vehicle yaw RMS %.2f deg, warnings %s\n",
+                prune, sm.bank.winner, sm.bank.end_time, o.mount_err, o.yaw_rms, o.summary["warnings"].dump().c_str());
+    return o;
+  };
+  const Out now = run(default_config().bank_prune_weight);
+  EXPECT_LT(now.mount_err, 5.0);
+  EXPECT_LT(now.yaw_rms, 3.0);
+  EXPECT_TRUE(now.summary["warnings"].empty());
+  const Out old = run(1e-6);
+  ASSERT_GT(old.mount_err, 5.0) << "the old setting no longer fails here: pick another fault for the warning";
+  ASSERT_EQ(old.summary["warnings"].size(), 1u);
+  EXPECT_NE(old.summary["warnings"][0].get<std::string>().find("GNSS positions inconsistent"), std::string::npos);
+}

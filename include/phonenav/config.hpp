@@ -78,7 +78,9 @@ struct FilterConfig {
   double bank_weight_threshold = 0.99;
   double bank_min_time_s = 10.0;
   double bank_max_time_s = 100.0;
-  double bank_prune_weight = 1e-6;
+  // Low: a long straight at constant speed tells the hypotheses apart by noise only, and at 1e-6 the true one was
+  // once dropped there (position-only GNSS, default scenario seed 12: vehicle yaw 77 deg RMS, tests/test_navigator.cpp).
+  double bank_prune_weight = 1e-20;
   int bank_force_hypothesis = -1;  // >= 0: run only this hypothesis of the bank (smoother re-runs the winner)
 
   // --- stationary vehicle (docs/handling.md): zero-velocity and zero-rotation updates, attitude hold ---

@@ -31,7 +31,12 @@ class NavCsvWriter {
   std::vector<double> buf_;
 };
 
-/// summary.json content (mount, bank, convergence, counters). `last` is the final epoch.
+/// A summary warns (`warnings`) when more than this share of at least kInconsistentMinFixes GNSS position fixes
+/// was rejected by the gate: the trip ran but its alignment or the fixes' accuracies are likely wrong.
+inline constexpr double kInconsistentRejectedShare = 0.5;
+inline constexpr long kInconsistentMinFixes = 20;
+
+/// summary.json content (mount, bank, convergence, counters, `problems`, `warnings`). `last` is the final epoch.
 nlohmann::json summary_json(const NavSummary& s, const NavEpoch& last, const FilterConfig& cfg);
 
 /// summary.json "smoother" section of a smoothed run (docs/smoother.md): method, passes, records, memory, times.
