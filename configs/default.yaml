@@ -38,12 +38,13 @@ init:
   level_window_s: 1  # IMU averaged for the phone's roll and pitch, s
   level_max_rate_deg_s: 5  # the window counts as not rotating below this rate, deg/s
   level_max_age_s: 5  # oldest levelling window accepted at the first fix, s
-  min_speed_mps: 3  # the initializing fix needs a course at this speed, m/s
+  min_speed_mps: 3  # the initializing fix (or the two fixes of init.position_baseline_s) needs this speed, m/s
   phone_level_sd_deg: 6  # phone roll/pitch 1-sigma from gravity levelling, deg
   vehicle_level_sd_deg: 5  # vehicle roll/pitch 1-sigma (assumed 0), deg
   course_sd_deg: 3  # vehicle yaw 1-sigma from the first course, deg
   vel_sd_mps: 0.5  # initial velocity 1-sigma, m/s
   pos_sd_m: 5  # initial position 1-sigma without h_acc, m
+  position_baseline_s: 3  # fixes without speed or course: the first velocity from two fixes at most this far apart (at least 0.9 s; 0 = only from a fix with speed and course), s
 bank:
   hypotheses: 8  # initial phone-yaw hypotheses, spaced uniformly
   weight_threshold: 0.99  # the bank ends when one hypothesis holds this share

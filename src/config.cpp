@@ -55,12 +55,13 @@ const std::vector<Key>& keys() {
       {"level_window_s", &FilterConfig::level_window_s, 1.0, "IMU averaged for the phone's roll and pitch, s", "init"},
       {"level_max_rate_deg_s", &FilterConfig::level_max_rate, kDeg, "the window counts as not rotating below this rate, deg/s", "init"},
       {"level_max_age_s", &FilterConfig::level_max_age_s, 1.0, "oldest levelling window accepted at the first fix, s", "init"},
-      {"min_speed_mps", &FilterConfig::init_min_speed, 1.0, "the initializing fix needs a course at this speed, m/s", "init"},
+      {"min_speed_mps", &FilterConfig::init_min_speed, 1.0, "the initializing fix (or the two fixes of init.position_baseline_s) needs this speed, m/s", "init"},
       {"phone_level_sd_deg", &FilterConfig::init_phone_level_sd, kDeg, "phone roll/pitch 1-sigma from gravity levelling, deg", "init"},
       {"vehicle_level_sd_deg", &FilterConfig::init_vehicle_level_sd, kDeg, "vehicle roll/pitch 1-sigma (assumed 0), deg", "init"},
       {"course_sd_deg", &FilterConfig::init_course_sd, kDeg, "vehicle yaw 1-sigma from the first course, deg", "init"},
       {"vel_sd_mps", &FilterConfig::init_vel_sd, 1.0, "initial velocity 1-sigma, m/s", "init"},
       {"pos_sd_m", &FilterConfig::init_pos_sd, 1.0, "initial position 1-sigma without h_acc, m", "init"},
+      {"position_baseline_s", &FilterConfig::init_position_baseline_s, 1.0, "fixes without speed or course: the first velocity from two fixes at most this far apart (at least 0.9 s; 0 = only from a fix with speed and course), s", "init"},
       {"weight_threshold", &FilterConfig::bank_weight_threshold, 1.0, "the bank ends when one hypothesis holds this share", "bank"},
       {"min_time_s", &FilterConfig::bank_min_time_s, 1.0, "the bank runs at least this long, s", "bank"},
       {"max_time_s", &FilterConfig::bank_max_time_s, 1.0, "the bank ends after this long at the latest, s", "bank"},
@@ -180,6 +181,8 @@ FilterConfig from_node(const YAML::Node& root, const std::string& name) {
   if (c.gnss_reaccept_after != std::floor(c.gnss_reaccept_after))
     throw ConfigError(name + ": gnss.reaccept_after must be a whole number");
   if (c.pseudo_rate_hz <= 0.0) throw ConfigError(name + ": pseudo.rate_hz must be positive");
+  if (!(c.init_position_baseline_s >= 0.0) || !std::isfinite(c.init_position_baseline_s))
+    throw ConfigError(name + ": init.position_baseline_s must be >= 0");
   if (!(c.gnss_pos_corr_time >= 0.0) || !std::isfinite(c.gnss_pos_corr_time))
     throw ConfigError(name + ": gnss.pos_corr_time_s must be >= 0");
   if (!(c.cov_rate_hz >= 0.0) || !std::isfinite(c.cov_rate_hz)) throw ConfigError(name + ": imu.cov_rate_hz must be >= 0");

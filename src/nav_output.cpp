@@ -125,6 +125,7 @@ nlohmann::json summary_json(const NavSummary& s, const NavEpoch& last, const Fil
   j["initialized"] = s.initialized;
   j["init_time"] = num(s.init_time);
   j["level_from_quiet_window"] = s.level_from_quiet_window;
+  j["init_from_positions"] = s.init_from_positions;
   if (s.initialized && cfg.filter == FilterKind::Aligned) {
     json m;
     m["mount_deg"] = {{"roll", num(rad2deg(last.mount.roll))}, {"pitch", num(rad2deg(last.mount.pitch))},
@@ -190,7 +191,7 @@ nlohmann::json summary_json(const NavSummary& s, const NavEpoch& last, const Fil
   // Failure flags: a trip must not fail silently.
   json problems = json::array();
   if (s.gnss_fixes == 0) problems.push_back("no GNSS fixes");
-  if (!s.initialized) problems.push_back("never initialized (needs a non-rotating IMU window and a fix with speed >= init.min_speed_mps)");
+  if (!s.initialized) problems.push_back("never initialized (needs a non-rotating IMU window and a fix with speed >= init.min_speed_mps and a course, or two position fixes showing that speed: init.position_baseline_s)");
   // A diverged filter must not pass as a result: a non-finite state or covariance at the end fails the trip.
   if (s.initialized && !(std::isfinite(last.x.nav.lat) && std::isfinite(last.x.nav.lon) && std::isfinite(last.x.nav.h) &&
                          last.x.nav.v_ts_t.allFinite() && last.x.nav.C_t_s.allFinite() && last.pos_sd.allFinite() &&

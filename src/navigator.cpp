@@ -305,9 +305,76 @@ class Engine {
     return dcm_from_euler(roll, pitch, 0.0);
   }
 
+  // The first velocity for a fix without speed or course: the chord from an earlier position fix 0.9 s to
+  // init.position_baseline_s before it (the longest such baseline). Its horizontal speed and course, with 1-sigma
+  // from the two fixes' position noise (sqrt(2) sd / dt, over the speed for the course) and, for the course, the
+  // heading change over half the baseline (the chord's direction is the heading at its middle), from the gyro's
+  // rate about the levelled vertical. False when there is no such fix or the chord is within the noise.
+  bool velocity_from_positions(const GnssFix& fx, double& speed, double& course, double& vel_sd,
+                               double& course_sd) const {
+    if (!(cfg_.init_position_baseline_s > 0.0)) return false;
+    const GnssFix* old = nullptr;
+    for (const GnssFix& p : init_fixes_) {
+      const double dt = fx.time - p.time;
+      if (dt >= 0.9 && dt <= cfg_.init_position_baseline_s + 1e-9) {
+        old = &p;
+        break;  // oldest first: the longest baseline
+      }
+    }
+    if (!old) return false;
+    const double dt = fx.time - old->time;
+    const Vec3 d = earth::ned_exact({old->lat, old->lon, old->alt}, {fx.lat, fx.lon, fx.alt});
+    const double vn = d.x() / dt, ve = d.y() / dt;
+    speed = std::hypot(vn, ve);
+    course = std::atan2(ve, vn);
+    auto hsd = [&](const GnssFix& g) {
+      return std::isfinite(g.h_acc) && cfg_.gnss_use_accuracy ? g.h_acc * cfg_.gnss_acc_scale : cfg_.gnss_pos_sd_h;
+    };
+    const double sp = std::hypot(hsd(fx), hsd(*old)) / dt;  // SD of each horizontal chord velocity component
+    // A chord velocity within 5 sigma of the noise is no course: a car standing still with 2.6 m fixes 1 s apart
+    // shows 3-4 m/s (seen: initialized at rest with the course 150 deg off, then settled driving backwards). At
+    // 3 sigma (exceeded with probability exp(-4.5) = 1 % per try, 2 dof) one of 8 drives standing still for
+    // seconds still started that way; at 5 sigma exp(-12.5) = 4e-6.
+    if (speed < 5.0 * sp) return false;
+    double rate = 0.0, acc_h = 0.0;  // mean |rate about the vertical|, horizontal acceleration (trailing window)
+    if (!window_.empty()) {
+      Vec3 fsum = Vec3::Zero();
+      for (const auto& w : window_) fsum += w.f_is_s;
+      const Vec3 up = -fsum.normalized();  // specific force points up
+      for (const auto& w : window_) rate += std::abs(w.omega_is_s.dot(up));
+      rate /= static_cast<double>(window_.size());
+      // |f|^2 = g^2 + |a_h|^2 on a level road: the acceleration the chord's mean velocity (at its middle) misses.
+      const double g = earth::gravity_t(fx.lat, fx.alt).z();
+      acc_h = std::sqrt(std::max(0.0, (fsum / static_cast<double>(window_.size())).squaredNorm() - g * g));
+    }
+    // The chord is the velocity at its middle: a speed change (acceleration) and a heading change (turn rate) over
+    // half the baseline are added to the noise (seen: a car speeding up from rest initialized 4 m/s slow, a 3.3
+    // sigma error at the noise-only SD, and the bank settled on a mount 43 deg off).
+    vel_sd = std::max(cfg_.init_vel_sd, std::hypot(sp, 0.5 * acc_h * dt));
+    course_sd = std::hypot(cfg_.init_course_sd, std::hypot(sp / std::max(speed, 1e-3), 0.5 * rate * dt));
+    return true;
+  }
+
   bool try_initialize(const GnssFix& fx, double t_now) {
-    if (!fx.has_position() || !fx.has_speed() || !fx.has_course()) return false;
-    if (fx.speed < cfg_.init_min_speed) return false;
+    if (!fx.has_position()) return false;
+    double speed = fx.speed, course = fx.course, vel_sd = cfg_.init_vel_sd, course_sd = cfg_.init_course_sd;
+    if (!fx.has_speed() || !fx.has_course()) {
+      // A fix whose own speed says the car is too slow does not initialize from positions either.
+      if (fx.has_speed() && fx.speed < cfg_.init_min_speed) {
+        init_fixes_.push_back(fx);
+        while (!init_fixes_.empty() && fx.time - init_fixes_.front().time > cfg_.init_position_baseline_s + 1e-9)
+          init_fixes_.pop_front();
+        return false;
+      }
+      // Remember position fixes (the last baseline's worth) until one pairs with an earlier one.
+      const bool ok = velocity_from_positions(fx, speed, course, vel_sd, course_sd);
+      init_fixes_.push_back(fx);
+      while (!init_fixes_.empty() && fx.time - init_fixes_.front().time > cfg_.init_position_baseline_s + 1e-9)
+        init_fixes_.pop_front();
+      if (!ok) return false;
+      sum_.init_from_positions = true;
+    }
+    if (speed < cfg_.init_min_speed) return false;
     Mat3 C_level;
     double level_sd = cfg_.init_phone_level_sd;
     if (have_level_ && t_now - level_time_ <= cfg_.level_max_age_s + 1e-9) {
@@ -322,7 +389,6 @@ class Engine {
       level_sd = std::max(level_sd, 15.0 * kDeg);
       sum_.level_from_quiet_window = false;
     }
-    const double course = fx.course;
     const Mat3 C_t_b = Rz(course);
     const int K = (L::has_mount || cfg_.bank_size > 0) ? std::max(1, cfg_.bank_size) : 1;
     const double spacing = 2.0 * kPi / K;
@@ -337,7 +403,7 @@ class Engine {
       x.nav.lat = fx.lat;
       x.nav.lon = fx.lon;
       x.nav.h = fx.alt;
-      x.nav.v_ts_t = Vec3(fx.speed * std::cos(course), fx.speed * std::sin(course), 0.0);
+      x.nav.v_ts_t = Vec3(speed * std::cos(course), speed * std::sin(course), 0.0);
       // move the fix to the current epoch along the velocity
       if (lag > 0.0) {
         const earth::Radii R = earth::radii(x.nav.lat);
@@ -350,7 +416,7 @@ class Engine {
       const double ps = std::isfinite(fx.h_acc) && cfg_.gnss_use_accuracy ? fx.h_acc * cfg_.gnss_acc_scale : cfg_.init_pos_sd;
       const double pv = std::isfinite(fx.v_acc) && cfg_.gnss_use_accuracy ? fx.v_acc * cfg_.gnss_acc_scale : std::max(cfg_.init_pos_sd, cfg_.gnss_pos_sd_v);
       P.template block<3, 3>(L::R, L::R).diagonal() << ps * ps, ps * ps, pv * pv;
-      P.template block<3, 3>(L::V, L::V).diagonal().setConstant(cfg_.init_vel_sd * cfg_.init_vel_sd);
+      P.template block<3, 3>(L::V, L::V).diagonal().setConstant(vel_sd * vel_sd);
       // Independent phone-attitude and vehicle-attitude errors; the mount error follows from the chain
       // dpsi_tb = dpsi_ts + C_t_s dpsi_sb  =>  dpsi_sb = C_s_t (dpsi_tb - dpsi_ts).
       Mat3 Pts = Mat3::Zero();
@@ -358,7 +424,7 @@ class Engine {
       P.template block<3, 3>(L::PSI, L::PSI) = Pts;
       if constexpr (L::has_mount) {
         Mat3 Ptb = Mat3::Zero();
-        const double vl = cfg_.init_vehicle_level_sd, cs = cfg_.init_course_sd;
+        const double vl = cfg_.init_vehicle_level_sd, cs = course_sd;
         Ptb.diagonal() << vl * vl, vl * vl, cs * cs;
         const Mat3 Cst = x.nav.C_t_s.transpose();
         P.template block<3, 3>(L::MNT, L::MNT) = Cst * (Ptb + Pts) * Cst.transpose();
@@ -1049,6 +1115,7 @@ class Engine {
   Mat3 dC_since_level_ = Mat3::Identity();
 
   std::deque<GnssFix> pending_;
+  std::deque<GnssFix> init_fixes_;  // position fixes before initialization (velocity_from_positions)
   std::vector<Hypothesis<L>> hyps_;
   std::vector<double> weights_;
   int best_ = -1;

@@ -369,3 +369,64 @@ TEST(NavigatorBank, PositionOnlyGnssKeepsTheTrueHypothesisThroughAStraight) {
   ASSERT_EQ(old.summary["warnings"].size(), 1u);
   EXPECT_NE(old.summary["warnings"][0].get<std::string>().find("GNSS positions inconsistent"), std::string::npos);
 }
+
+// Fixes without speed or course (GPX tracks, GGA-only NMEA): before init.position_baseline_s every such trip failed
+// ("never initialized"). The first velocity now comes from two position fixes 0.9-3 s apart, once its speed is
+// at least init.min_speed_mps and 5 times its noise (sqrt(2) h_acc / dt). Seed 13 stands still for 11 s: with
+// the noise test left out it initialized at rest (a 3 m/s chord from 2.6 m fixes 1 s apart, course 150 deg off)
+// and settled driving backwards (vehicle yaw 178 deg RMS off). Seed 1 initializes while speeding up: through the
+// CLI (its CSV files, speed and course blanked) it started 4 m/s slow without the acceleration term in the chord's
+// SD (3.3 sigma), the bank settled on a mount 43 deg off and the trip ran away (positions 187 m RMS off); this
+// in-memory run of the same drive passes without that term too (the failure depends on the last digits), so seed
+// 1 here is one more drive, not a guard of the term. Both 600 s, as `phonenav simulate` makes them. Bounds as above.
+TEST(NavigatorInit, PositionOnlyFixesInitializeOnceMoving) {
+  for (const std::uint64_t seed : {13u, 1u}) {
+  SCOPED_TRACE("seed " + std::to_string(seed));
+  sim::SimOutput s = drive(seed, 600.0);
+  for (GnssFix& f : s.gnss.fixes) {
+    f.speed = kNaN;
+    f.course = kNaN;
+    f.speed_acc = kNaN;
+    f.course_acc = kNaN;
+  }
+  auto run = [&](double baseline, NavSummary& sm, double& yaw_rms, double& mount_err) {
+    FilterConfig cfg = default_config();
+    cfg.init_position_baseline_s = baseline;
+    Navigator nav(cfg);
+    std::size_t g = 0, ti = 0;
+    double se = 0.0;
+    long n = 0;
+    for (const ImuSample& x : s.imu.samples) {
+      nav.push_imu(x);
+      while (g < s.gnss.fixes.size() && s.gnss.fixes[g].time <= x.time) nav.push_gnss(s.gnss.fixes[g++]);
+      const NavEpoch& e = nav.current();
+      if (e.status != NavStatus::Nav || e.time < 60.0) continue;
+      while (ti + 1 < s.truth.size() && s.truth[ti].time < e.time - 1e-9) ++ti;
+      const TruthSample& t = s.truth[ti];
+      if (std::abs(t.time - e.time) > 1e-6) continue;
+      const double dy = std::remainder(e.vehicle.yaw - t.yaw, 2.0 * kPi);
+      se += dy * dy;
+      ++n;
+    }
+    sm = nav.summary();
+    yaw_rms = n ? rad2deg(std::sqrt(se / n)) : kNaN;
+    mount_err = mount_error_deg(nav.current().x.C_b_s, s.C_b_s);
+  };
+  NavSummary sm;
+  double yaw_rms = kNaN, mount_err = kNaN;
+  run(default_config().init_position_baseline_s, sm, yaw_rms, mount_err);
+  ASSERT_TRUE(sm.initialized);
+  EXPECT_TRUE(sm.init_from_positions);
+  std::size_t k = 0;
+  while (k + 1 < s.truth.size() && s.truth[k].time < sm.init_time) ++k;
+  const double v_init = s.truth[k].v_tb_t.head<2>().norm();
+  std::printf("fixes without speed/course, seed %d: initialized at %.1f s (true speed %.1f m/s), mount error %.2f "
+              "deg, vehicle yaw RMS %.2f deg after 60 s\n",
+              static_cast<int>(seed), sm.init_time, v_init, mount_err, yaw_rms);
+  EXPECT_GT(v_init, 2.0);  // not at rest
+  EXPECT_LT(mount_err, 5.0);
+  EXPECT_LT(yaw_rms, 3.0);
+  run(0.0, sm, yaw_rms, mount_err);  // the old rule: only a fix with speed and course initializes
+  EXPECT_FALSE(sm.initialized);
+  }
+}

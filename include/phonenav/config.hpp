@@ -72,6 +72,9 @@ struct FilterConfig {
   double init_course_sd = 3.0 * kDeg;         // rad, vehicle yaw from the course
   double init_vel_sd = 0.5;             // m/s
   double init_pos_sd = 5.0;             // m, when the fix has no h_acc
+  // Fixes without speed or course (GGA-only NMEA, GPX tracks): the first velocity from two position fixes at most
+  // this far apart (and at least 0.9 s); 0: initialize only from a fix with speed and course.
+  double init_position_baseline_s = 3.0;
 
   // --- yaw-hypothesis bank ---
   int bank_size = 8;

@@ -99,6 +99,7 @@ struct NavSummary {
   bool initialized = false;
   double init_time = kNaN;
   bool level_from_quiet_window = false;
+  bool init_from_positions = false;  // the first velocity from two position fixes (no speed/course; init.position_baseline_s)
   BankResult bank;
   double mount_converged_time = kNaN;  // first time the mount rotation SD (largest principal axis) < threshold
   long imu_samples = 0, imu_nonincreasing = 0, imu_gaps = 0;
