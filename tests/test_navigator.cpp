@@ -316,6 +316,43 @@ TEST(RowDelay, RunFilterRowsEqualTheNavigatorsWithoutEvents) {
   }
 }
 
+namespace {
+
+// A drive through the navigator scored against its truth: the vehicle yaw RMS over the epochs with status nav
+// after t = 60 s, the final mount error, the summary and its JSON.
+struct Scored {
+  NavSummary sm;
+  nlohmann::json summary;
+  double yaw_rms_deg = kNaN, mount_err_deg = kNaN;
+  long scored = 0;
+};
+
+Scored run_scored(const sim::SimOutput& s, const FilterConfig& cfg) {
+  Navigator nav(cfg);
+  std::size_t g = 0, ti = 0;
+  double se = 0.0;
+  Scored o;
+  for (const ImuSample& x : s.imu.samples) {
+    nav.push_imu(x);
+    while (g < s.gnss.fixes.size() && s.gnss.fixes[g].time <= x.time) nav.push_gnss(s.gnss.fixes[g++]);
+    const NavEpoch& e = nav.current();
+    if (e.status != NavStatus::Nav || e.time < 60.0) continue;
+    while (ti + 1 < s.truth.size() && s.truth[ti].time < e.time - 1e-9) ++ti;
+    const TruthSample& t = s.truth[ti];
+    if (std::abs(t.time - e.time) > 1e-6) continue;
+    const double dy = std::remainder(e.vehicle.yaw - t.yaw, 2.0 * kPi);
+    se += dy * dy;
+    ++o.scored;
+  }
+  o.sm = nav.summary();
+  o.summary = summary_json(o.sm, nav.current(), cfg);
+  o.yaw_rms_deg = o.scored ? rad2deg(std::sqrt(se / o.scored)) : kNaN;
+  o.mount_err_deg = mount_error_deg(nav.current().x.C_b_s, s.C_b_s);
+  return o;
+}
+
+}  // namespace
+
 // Position-only GNSS (no speed, no course: GGA-only NMEA, GPX tracks) on default-scenario seed 12: a straight at
 // constant speed from 14 to 40 s tells the yaw hypotheses apart by noise alone. With bank.prune_weight 1e-6 the true
 // one was dropped there, the bank settled on a wrong one and the trip ran with the vehicle yaw 77 deg RMS and the
@@ -325,47 +362,26 @@ TEST(RowDelay, RunFilterRowsEqualTheNavigatorsWithoutEvents) {
 // run too, as the fault the warning must catch.
 TEST(NavigatorBank, PositionOnlyGnssKeepsTheTrueHypothesisThroughAStraight) {
   const sim::SimOutput s = drive(12, 150.0);
-  struct Out {
-    double mount_err, yaw_rms;
-    nlohmann::json summary;
-  };
   auto run = [&](double prune) {
     FilterConfig cfg = default_config();
     cfg.use_gnss_speed = false;
     cfg.use_gnss_course = false;
     cfg.bank_prune_weight = prune;
-    Navigator nav(cfg);
-    std::size_t g = 0, ti = 0;
-    double se = 0.0;
-    long n = 0;
-    for (const ImuSample& x : s.imu.samples) {
-      nav.push_imu(x);
-      while (g < s.gnss.fixes.size() && s.gnss.fixes[g].time <= x.time) nav.push_gnss(s.gnss.fixes[g++]);
-      const NavEpoch& e = nav.current();
-      if (e.status != NavStatus::Nav || e.time < 60.0) continue;
-      while (ti + 1 < s.truth.size() && s.truth[ti].time < e.time - 1e-9) ++ti;
-      const TruthSample& t = s.truth[ti];
-      if (std::abs(t.time - e.time) > 1e-6) continue;
-      const double dy = std::remainder(e.vehicle.yaw - t.yaw, 2.0 * kPi);
-      se += dy * dy;
-      ++n;
-    }
-    EXPECT_GT(n, 100);
-    const NavSummary sm = nav.summary();
-    EXPECT_TRUE(sm.bank.settled);
-    Out o{mount_error_deg(nav.current().x.C_b_s, s.C_b_s), rad2deg(std::sqrt(se / std::max(n, 1L))),
-          summary_json(sm, nav.current(), cfg)};
+    const Scored o = run_scored(s, cfg);
+    EXPECT_GT(o.scored, 100);
+    EXPECT_TRUE(o.sm.bank.settled);
     std::printf("position-only GNSS, seed 12, bank.prune_weight %g: winner %d at %.1f s, mount error %.2f deg, "
                 "vehicle yaw RMS %.2f deg, warnings %s\n",
-                prune, sm.bank.winner, sm.bank.end_time, o.mount_err, o.yaw_rms, o.summary["warnings"].dump().c_str());
+                prune, o.sm.bank.winner, o.sm.bank.end_time, o.mount_err_deg, o.yaw_rms_deg,
+                o.summary["warnings"].dump().c_str());
     return o;
   };
-  const Out now = run(default_config().bank_prune_weight);
-  EXPECT_LT(now.mount_err, 5.0);
-  EXPECT_LT(now.yaw_rms, 3.0);
+  const Scored now = run(default_config().bank_prune_weight);
+  EXPECT_LT(now.mount_err_deg, 5.0);
+  EXPECT_LT(now.yaw_rms_deg, 3.0);
   EXPECT_TRUE(now.summary["warnings"].empty());
-  const Out old = run(1e-6);
-  ASSERT_GT(old.mount_err, 5.0) << "the old setting no longer fails here: pick another fault for the warning";
+  const Scored old = run(1e-6);
+  ASSERT_GT(old.mount_err_deg, 5.0) << "the old setting no longer fails here: pick another fault for the warning";
   ASSERT_EQ(old.summary["warnings"].size(), 1u);
   EXPECT_NE(old.summary["warnings"][0].get<std::string>().find("GNSS positions inconsistent"), std::string::npos);
 }
@@ -381,52 +397,28 @@ TEST(NavigatorBank, PositionOnlyGnssKeepsTheTrueHypothesisThroughAStraight) {
 // 1 here is one more drive, not a guard of the term. Both 600 s, as `phonenav simulate` makes them. Bounds as above.
 TEST(NavigatorInit, PositionOnlyFixesInitializeOnceMoving) {
   for (const std::uint64_t seed : {13u, 1u}) {
-  SCOPED_TRACE("seed " + std::to_string(seed));
-  sim::SimOutput s = drive(seed, 600.0);
-  for (GnssFix& f : s.gnss.fixes) {
-    f.speed = kNaN;
-    f.course = kNaN;
-    f.speed_acc = kNaN;
-    f.course_acc = kNaN;
-  }
-  auto run = [&](double baseline, NavSummary& sm, double& yaw_rms, double& mount_err) {
-    FilterConfig cfg = default_config();
-    cfg.init_position_baseline_s = baseline;
-    Navigator nav(cfg);
-    std::size_t g = 0, ti = 0;
-    double se = 0.0;
-    long n = 0;
-    for (const ImuSample& x : s.imu.samples) {
-      nav.push_imu(x);
-      while (g < s.gnss.fixes.size() && s.gnss.fixes[g].time <= x.time) nav.push_gnss(s.gnss.fixes[g++]);
-      const NavEpoch& e = nav.current();
-      if (e.status != NavStatus::Nav || e.time < 60.0) continue;
-      while (ti + 1 < s.truth.size() && s.truth[ti].time < e.time - 1e-9) ++ti;
-      const TruthSample& t = s.truth[ti];
-      if (std::abs(t.time - e.time) > 1e-6) continue;
-      const double dy = std::remainder(e.vehicle.yaw - t.yaw, 2.0 * kPi);
-      se += dy * dy;
-      ++n;
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    sim::SimOutput s = drive(seed, 600.0);
+    for (GnssFix& f : s.gnss.fixes) {
+      f.speed = kNaN;
+      f.course = kNaN;
+      f.speed_acc = kNaN;
+      f.course_acc = kNaN;
     }
-    sm = nav.summary();
-    yaw_rms = n ? rad2deg(std::sqrt(se / n)) : kNaN;
-    mount_err = mount_error_deg(nav.current().x.C_b_s, s.C_b_s);
-  };
-  NavSummary sm;
-  double yaw_rms = kNaN, mount_err = kNaN;
-  run(default_config().init_position_baseline_s, sm, yaw_rms, mount_err);
-  ASSERT_TRUE(sm.initialized);
-  EXPECT_TRUE(sm.init_from_positions);
-  std::size_t k = 0;
-  while (k + 1 < s.truth.size() && s.truth[k].time < sm.init_time) ++k;
-  const double v_init = s.truth[k].v_tb_t.head<2>().norm();
-  std::printf("fixes without speed/course, seed %d: initialized at %.1f s (true speed %.1f m/s), mount error %.2f "
-              "deg, vehicle yaw RMS %.2f deg after 60 s\n",
-              static_cast<int>(seed), sm.init_time, v_init, mount_err, yaw_rms);
-  EXPECT_GT(v_init, 2.0);  // not at rest
-  EXPECT_LT(mount_err, 5.0);
-  EXPECT_LT(yaw_rms, 3.0);
-  run(0.0, sm, yaw_rms, mount_err);  // the old rule: only a fix with speed and course initializes
-  EXPECT_FALSE(sm.initialized);
+    const Scored o = run_scored(s, default_config());
+    ASSERT_TRUE(o.sm.initialized);
+    EXPECT_TRUE(o.sm.init_from_positions);
+    std::size_t k = 0;
+    while (k + 1 < s.truth.size() && s.truth[k].time < o.sm.init_time) ++k;
+    const double v_init = s.truth[k].v_tb_t.head<2>().norm();
+    std::printf("fixes without speed/course, seed %d: initialized at %.1f s (true speed %.1f m/s), mount error "
+                "%.2f deg, vehicle yaw RMS %.2f deg after 60 s\n",
+                static_cast<int>(seed), o.sm.init_time, v_init, o.mount_err_deg, o.yaw_rms_deg);
+    EXPECT_GT(v_init, 2.0);  // not at rest
+    EXPECT_LT(o.mount_err_deg, 5.0);
+    EXPECT_LT(o.yaw_rms_deg, 3.0);
+    FilterConfig old = default_config();
+    old.init_position_baseline_s = 0.0;  // the old rule: only a fix with speed and course initializes
+    EXPECT_FALSE(run_scored(s, old).sm.initialized);
   }
 }
