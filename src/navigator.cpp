@@ -309,7 +309,8 @@ class Engine {
   // init.position_baseline_s before it (the longest such baseline). Its horizontal speed and course, with 1-sigma
   // from the two fixes' position noise (sqrt(2) sd / dt, over the speed for the course) and, for the course, the
   // heading change over half the baseline (the chord's direction is the heading at its middle), from the gyro's
-  // rate about the levelled vertical. False when there is no such fix or the chord is within the noise.
+  // rate about the levelled vertical, and for the speed the acceleration over half the baseline. False when there
+  // is no such fix or the chord is within the noise.
   bool velocity_from_positions(const GnssFix& fx, double& speed, double& course, double& vel_sd,
                                double& course_sd) const {
     if (!(cfg_.init_position_baseline_s > 0.0)) return false;
@@ -358,21 +359,16 @@ class Engine {
   bool try_initialize(const GnssFix& fx, double t_now) {
     if (!fx.has_position()) return false;
     double speed = fx.speed, course = fx.course, vel_sd = cfg_.init_vel_sd, course_sd = cfg_.init_course_sd;
-    if (!fx.has_speed() || !fx.has_course()) {
-      // A fix whose own speed says the car is too slow does not initialize from positions either.
-      if (fx.has_speed() && fx.speed < cfg_.init_min_speed) {
-        init_fixes_.push_back(fx);
-        while (!init_fixes_.empty() && fx.time - init_fixes_.front().time > cfg_.init_position_baseline_s + 1e-9)
-          init_fixes_.pop_front();
-        return false;
-      }
-      // Remember position fixes (the last baseline's worth) until one pairs with an earlier one.
-      const bool ok = velocity_from_positions(fx, speed, course, vel_sd, course_sd);
+    const bool from_positions = !fx.has_speed() || !fx.has_course();
+    if (from_positions) {
+      // A fix whose own speed says the car is too slow does not initialize from positions either. Every fix is
+      // remembered (the last baseline's worth) for the ones after it to pair with.
+      const bool ok = !(fx.has_speed() && fx.speed < cfg_.init_min_speed) &&
+                      velocity_from_positions(fx, speed, course, vel_sd, course_sd);
       init_fixes_.push_back(fx);
       while (!init_fixes_.empty() && fx.time - init_fixes_.front().time > cfg_.init_position_baseline_s + 1e-9)
         init_fixes_.pop_front();
       if (!ok) return false;
-      sum_.init_from_positions = true;
     }
     if (speed < cfg_.init_min_speed) return false;
     Mat3 C_level;
@@ -445,6 +441,7 @@ class Engine {
     initialized_ = true;
     sum_.initialized = true;
     sum_.init_time = t_now;
+    sum_.init_from_positions = from_positions;
     bank_.ran = hyps_.size() > 1;
     bank_.size = K;
     bank_.start_time = t_now;
