@@ -305,6 +305,13 @@ class Engine {
     return dcm_from_euler(roll, pitch, 0.0);
   }
 
+  // A fix's horizontal position 1-sigma as the position update uses it: its h_acc (scaled) when given and positive,
+  // else gnss.pos_sd_h_m.
+  double pos_sd_h(const GnssFix& fx) const {
+    return cfg_.gnss_use_accuracy && std::isfinite(fx.h_acc) && fx.h_acc > 0 ? fx.h_acc * cfg_.gnss_acc_scale
+                                                                              : cfg_.gnss_pos_sd_h;
+  }
+
   // The first velocity for a fix without speed or course: the chord from an earlier position fix 0.9 s to
   // init.position_baseline_s before it (the longest such baseline). Its horizontal speed and course, with 1-sigma
   // from the two fixes' position noise (sqrt(2) sd / dt, over the speed for the course) and, for the course, the
@@ -328,10 +335,7 @@ class Engine {
     const double vn = d.x() / dt, ve = d.y() / dt;
     speed = std::hypot(vn, ve);
     course = std::atan2(ve, vn);
-    auto hsd = [&](const GnssFix& g) {
-      return std::isfinite(g.h_acc) && cfg_.gnss_use_accuracy ? g.h_acc * cfg_.gnss_acc_scale : cfg_.gnss_pos_sd_h;
-    };
-    const double sp = std::hypot(hsd(fx), hsd(*old)) / dt;  // SD of each horizontal chord velocity component
+    const double sp = std::hypot(pos_sd_h(fx), pos_sd_h(*old)) / dt;  // SD of each horizontal chord velocity component
     // A chord velocity within 5 sigma of the noise is no course: a car standing still with 2.6 m fixes 1 s apart
     // shows 3-4 m/s (seen: initialized at rest with the course 150 deg off, then settled driving backwards). At
     // 3 sigma (exceeded with probability exp(-4.5) = 1 % per try, 2 dof) one of 8 drives standing still for
@@ -492,7 +496,7 @@ class Engine {
         alt -= v.z() * lag;
       }
       const bool acc = cfg_.gnss_use_accuracy;
-      const double sh = acc && std::isfinite(fx.h_acc) && fx.h_acc > 0 ? fx.h_acc * cfg_.gnss_acc_scale : cfg_.gnss_pos_sd_h;
+      const double sh = pos_sd_h(fx);
       const double sv = acc && std::isfinite(fx.v_acc) && fx.v_acc > 0 ? fx.v_acc * cfg_.gnss_acc_scale : cfg_.gnss_pos_sd_v;
       auto m = models::gnss_position(f.x, lat, lon, alt, sh, sv);
       ModelCounter& c = f.counters[static_cast<int>(Model::Position)];
