@@ -298,6 +298,13 @@ class Engine {
     }
   }
 
+  // The mean specific force over the trailing IMU window (window_ must not be empty).
+  Vec3 window_mean_f() const {
+    Vec3 fsum = Vec3::Zero();
+    for (const auto& w : window_) fsum += w.f_is_s;
+    return fsum / static_cast<double>(window_.size());
+  }
+
   static Mat3 leveled_attitude(const Vec3& f) {
     // f_is_s ~ -C_s_t g_t = -g * (row 3 of C_t_s)^T  (at rest or unaccelerated)
     const double roll = std::atan2(-f.y(), -f.z());
@@ -343,14 +350,13 @@ class Engine {
     if (speed < 5.0 * sp) return false;
     double rate = 0.0, acc_h = 0.0;  // mean |rate about the vertical|, horizontal acceleration (trailing window)
     if (!window_.empty()) {
-      Vec3 fsum = Vec3::Zero();
-      for (const auto& w : window_) fsum += w.f_is_s;
-      const Vec3 up = -fsum.normalized();  // specific force points up
+      const Vec3 f = window_mean_f();
+      const Vec3 up = -f.normalized();  // specific force points up
       for (const auto& w : window_) rate += std::abs(w.omega_is_s.dot(up));
       rate /= static_cast<double>(window_.size());
       // |f|^2 = g^2 + |a_h|^2 on a level road: the acceleration the chord's mean velocity (at its middle) misses.
       const double g = earth::gravity_t(fx.lat, fx.alt).z();
-      acc_h = std::sqrt(std::max(0.0, (fsum / static_cast<double>(window_.size())).squaredNorm() - g * g));
+      acc_h = std::sqrt(std::max(0.0, f.squaredNorm() - g * g));
     }
     // The chord is the velocity at its middle: a speed change (acceleration) and a heading change (turn rate) over
     // half the baseline are added to the noise (seen: a car speeding up from rest initialized 4 m/s slow, a 3.3
@@ -383,9 +389,7 @@ class Engine {
     } else {
       // No quiet window recently: level from the trailing window anyway, with a wider prior.
       if (window_.size() < 2) return false;
-      Vec3 fsum = Vec3::Zero();
-      for (const auto& w : window_) fsum += w.f_is_s;
-      C_level = leveled_attitude(fsum / static_cast<double>(window_.size()));
+      C_level = leveled_attitude(window_mean_f());
       level_sd = std::max(level_sd, 15.0 * kDeg);
       sum_.level_from_quiet_window = false;
     }
