@@ -1,9 +1,8 @@
 #include "events_common.hpp"
 
-#include <cmath>
-
 #include "phonenav/error.hpp"
 #include "phonenav/io/atomic_file.hpp"
+#include "phonenav/row_schedule.hpp"
 
 namespace phonenav::cli {
 
@@ -51,18 +50,13 @@ RunEventsHook::RunEventsHook(std::string events_csv, const EventConfig& cfg)
 std::function<void(const NavEpoch&)> RunEventsHook::wrap(double rate_hz,
                                                          std::function<void(const NavEpoch&)> sink) {
   if (!active()) return sink;
-  const double period = rate_hz > 0.0 ? 1.0 / rate_hz : 0.0;
-  auto next_out = std::make_shared<double>(-1e300);
+  auto rows = std::make_shared<RowSchedule>(row_period(rate_hz));
   auto det = det_;
   auto ev = events_;
   return [=](const NavEpoch& e) {
     det->push(e);
     for (auto& x : det->take()) ev->push_back(x);
-    if (period > 0.0) {
-      if (e.time + 1e-9 < *next_out) return;
-      *next_out = (std::floor(e.time / period + 1e-9) + 1.0) * period;
-    }
-    sink(e);
+    if (rows->select(e.time)) sink(e);
   };
 }
 

@@ -432,7 +432,7 @@ TripRow process_trip(const TripSpec& trip, const std::string& out_dir, const Tri
     if (o.detect_events) {
       // Every epoch to the detector, nav.csv at its rate (run_filter's rule), as `phonenav run --events`.
       det = std::make_unique<EventDetector>(o.events);
-      RowSchedule rows(o.output_rate_hz > 0.0 ? 1.0 / o.output_rate_hz : 0.0);
+      RowSchedule rows(row_period(o.output_rate_hz));
       res = run_filter(in.imu, in.gnss, o.config, ro, [&](const NavEpoch& e) {
         det->push(e);
         for (auto& x : det->take()) events.push_back(x);

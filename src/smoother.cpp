@@ -1011,7 +1011,7 @@ NavSummary recorded_pass(const ImuReaderFactory& imu, const GnssSeries& gnss, co
   const ImuSample* pushing = nullptr;
   // run_filter's selection of rows (row_schedule.hpp), shared with the recorder (it asks the filter for P only
   // where a row is due).
-  RowSchedule sched(opt.output_rate_hz > 0.0 ? 1.0 / opt.output_rate_hz : 0.0);
+  RowSchedule sched(row_period(opt.output_rate_hz));
   Recorder<L> rec(recs, form == SmootherForm::Adjoint, adjoint_max_sd, sched);
   nav.set_recorder(&rec);
   nav.on_epoch([&](const NavEpoch& e) {

@@ -1,12 +1,16 @@
 // Which epochs get an output row at a given rate (`phonenav run --rate`, RunOptions::output_rate_hz): the first
 // epoch, then the first epoch at or after each following multiple of the period (1e-9 s of slack for times that
 // are multiples of it up to rounding). One rule for the navigator's own decimation (NavEpochSelect), the smoother's
-// recorded pass and the batch runner's nav.csv beside its event detector, so their rows fall on the same epochs.
+// recorded pass, and the nav.csv written beside an event detector (the batch runner, `phonenav run --events`), so
+// their rows fall on the same epochs.
 #pragma once
 
 #include <cmath>
 
 namespace phonenav {
+
+/// The row period of an output rate (Hz; <= 0: every epoch, period 0).
+inline double row_period(double rate_hz) { return rate_hz > 0.0 ? 1.0 / rate_hz : 0.0; }
 
 struct RowSchedule {
   double period = 0.0;  // s; <= 0: every epoch

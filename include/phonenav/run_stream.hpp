@@ -18,6 +18,7 @@
 #include <functional>
 #include <vector>
 
+#include "phonenav/row_schedule.hpp"
 #include "phonenav/run.hpp"
 
 namespace phonenav {
@@ -97,7 +98,7 @@ RunResult run_filter_stream(ImuSource& imu, const GnssSeries& gnss, const Filter
   RunResult out;
   Navigator nav(cfg);
   InputCheck check(opt.check);
-  const double period = opt.output_rate_hz > 0.0 ? 1.0 / opt.output_rate_hz : 0.0;
+  const double period = row_period(opt.output_rate_hz);
   const auto emit = [&](const NavEpoch& e) {
     if (sink) sink(e);
     else out.epochs.push_back(e);
