@@ -5,8 +5,8 @@
 #include <sys/mman.h>
 #include <unistd.h>
 
-#include <chrono>
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -1015,7 +1015,6 @@ NavSummary recorded_pass(const ImuReaderFactory& imu, const GnssSeries& gnss, co
   Recorder<L> rec(recs, form == SmootherForm::Adjoint, adjoint_max_sd, sched);
   nav.set_recorder(&rec);
   nav.on_epoch([&](const NavEpoch& e) {
-    // run_filter's selection of rows, on the forward epochs' times.
     const bool out = !(!opt.keep_uninitialized && e.status == NavStatus::Uninitialized) && sched.select(e.time);
     if (e.status == NavStatus::Uninitialized) {
       // Before initialization: the raw sample (for the backward extrapolation) and whether a row is due.
