@@ -49,6 +49,7 @@ bank:
   hypotheses: 8  # initial phone-yaw hypotheses, spaced uniformly
   weight_threshold: 0.99  # the bank ends when one hypothesis holds this share
   min_time_s: 10  # the bank runs at least this long, s
+  min_fixes: 6  # and until at least this many GNSS fixes were applied (sparse fixes: time alone is no evidence)
   max_time_s: 100  # the bank ends after this long at the latest, s
   prune_weight: 1e-20  # hypotheses below this weight are dropped (keep it tiny: an uninformative stretch moves the weights by noise alone)
 stationary:

@@ -64,6 +64,7 @@ const std::vector<Key>& keys() {
       {"position_baseline_s", &FilterConfig::init_position_baseline_s, 1.0, "fixes without speed or course: the first velocity from two fixes at most this far apart (at least 0.9 s; 0 = only from a fix with speed and course), s", "init"},
       {"weight_threshold", &FilterConfig::bank_weight_threshold, 1.0, "the bank ends when one hypothesis holds this share", "bank"},
       {"min_time_s", &FilterConfig::bank_min_time_s, 1.0, "the bank runs at least this long, s", "bank"},
+      {"min_fixes", &FilterConfig::bank_min_fixes, 1.0, "and until at least this many GNSS fixes were applied (sparse fixes: time alone is no evidence)", "bank"},
       {"max_time_s", &FilterConfig::bank_max_time_s, 1.0, "the bank ends after this long at the latest, s", "bank"},
       {"prune_weight", &FilterConfig::bank_prune_weight, 1.0, "hypotheses below this weight are dropped (keep it tiny: an uninformative stretch moves the weights by noise alone)", "bank"},
       {"window_s", &FilterConfig::stat_window_s, 1.0, "IMU window of the stationary detector, s", "stationary"},
@@ -178,6 +179,8 @@ FilterConfig from_node(const YAML::Node& root, const std::string& name) {
   if (c.bank_weight_threshold <= 0.0 || c.bank_weight_threshold > 1.0)
     throw ConfigError(name + ": bank.weight_threshold must be in (0, 1]");
   if (c.gnss_gate_prob >= 1.0 || c.pseudo_gate_prob >= 1.0) throw ConfigError(name + ": gate_prob must be < 1");
+  if (!(c.bank_min_fixes >= 0.0) || c.bank_min_fixes != std::floor(c.bank_min_fixes))
+    throw ConfigError(name + ": bank.min_fixes must be a whole number >= 0");
   if (c.gnss_reaccept_after != std::floor(c.gnss_reaccept_after))
     throw ConfigError(name + ": gnss.reaccept_after must be a whole number");
   if (c.pseudo_rate_hz <= 0.0) throw ConfigError(name + ": pseudo.rate_hz must be positive");

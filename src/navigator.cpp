@@ -453,6 +453,7 @@ class Engine {
     bank_.ran = hyps_.size() > 1;
     bank_.size = K;
     bank_.start_time = t_now;
+    bank_fixes_ = 0;
     bank_running_ = hyps_.size() > 1;
     if (!bank_running_) {
       finish_bank(0, false, t_now);
@@ -478,6 +479,7 @@ class Engine {
       for (auto& h : hyps_)
         if (h.active) apply_gnss(h.f, fx, t_now, h.a_ts_t);
       if (fx.has_position()) last_pos_fix_time_ = fx.time;
+      if (bank_running_) ++bank_fixes_;
       epoch_.gnss_update = true;
     }
   }
@@ -979,7 +981,7 @@ class Engine {
             rotation_angle_between(hyps_[j].f.x.C_b_s, hyps_[jbest].f.x.C_b_s) < 3.0 * kDeg)
           share += weights_[j];
     }
-    if (elapsed >= cfg_.bank_min_time_s && share >= cfg_.bank_weight_threshold)
+    if (elapsed >= cfg_.bank_min_time_s && bank_fixes_ >= cfg_.bank_min_fixes && share >= cfg_.bank_weight_threshold)
       finish_bank(jbest, true, t);
     else if (elapsed - bank_paused_ >= cfg_.bank_max_time_s)  // the time-out counts driving only
       finish_bank(jbest, false, t);
@@ -1129,6 +1131,7 @@ class Engine {
   BankResult bank_;
   double last_pseudo_time_ = -1e300;
   double bank_paused_ = 0.0;  // s of standstill while the bank ran
+  long bank_fixes_ = 0;       // GNSS fixes applied while the bank ran (bank.min_fixes)
   int epochs_since_renorm_ = 0;
 
   mutable NavEpoch epoch_;

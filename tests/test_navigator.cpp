@@ -318,19 +318,19 @@ TEST(RowDelay, RunFilterRowsEqualTheNavigatorsWithoutEvents) {
 
 namespace {
 
-// A drive through the navigator scored against its truth: the vehicle yaw RMS over the epochs with status nav
-// after t = 60 s, the final mount error, the summary and its JSON.
+// A drive through the navigator scored against its truth: the vehicle yaw and horizontal position RMS over the
+// epochs with status nav after t = 60 s, the final mount error, the summary and its JSON.
 struct Scored {
   NavSummary sm;
   nlohmann::json summary;
-  double yaw_rms_deg = kNaN, mount_err_deg = kNaN;
+  double yaw_rms_deg = kNaN, pos_rms_m = kNaN, mount_err_deg = kNaN;
   long scored = 0;
 };
 
 Scored run_scored(const sim::SimOutput& s, const FilterConfig& cfg) {
   Navigator nav(cfg);
   std::size_t g = 0, ti = 0;
-  double se = 0.0;
+  double se = 0.0, sp = 0.0;
   Scored o;
   for (const ImuSample& x : s.imu.samples) {
     nav.push_imu(x);
@@ -342,11 +342,13 @@ Scored run_scored(const sim::SimOutput& s, const FilterConfig& cfg) {
     if (std::abs(t.time - e.time) > 1e-6) continue;
     const double dy = std::remainder(e.vehicle.yaw - t.yaw, 2.0 * kPi);
     se += dy * dy;
+    sp += earth::ned_exact({t.lat, t.lon, t.alt}, {e.x.nav.lat, e.x.nav.lon, e.x.nav.h}).head<2>().squaredNorm();
     ++o.scored;
   }
   o.sm = nav.summary();
   o.summary = summary_json(o.sm, nav.current(), cfg);
   o.yaw_rms_deg = o.scored ? rad2deg(std::sqrt(se / o.scored)) : kNaN;
+  o.pos_rms_m = o.scored ? std::sqrt(sp / o.scored) : kNaN;
   o.mount_err_deg = mount_error_deg(nav.current().x.C_b_s, s.C_b_s);
   return o;
 }
@@ -384,6 +386,35 @@ TEST(NavigatorBank, PositionOnlyGnssKeepsTheTrueHypothesisThroughAStraight) {
   ASSERT_GT(old.mount_err_deg, 5.0) << "the old setting no longer fails here: pick another fault for the warning";
   ASSERT_EQ(old.summary["warnings"].size(), 1u);
   EXPECT_NE(old.summary["warnings"][0].get<std::string>().find("GNSS positions inconsistent"), std::string::npos);
+}
+
+// Fixes 5 s apart (0.2 Hz: some phones' logs, decimated tracks), default-scenario seed 1. The NHC tells the yaw
+// hypotheses apart within seconds; with the bank ending after 10 s on time alone it had seen two fixes, and its
+// winner's mount was 37 deg off with an SD of 2 deg. The filter then gated out 11 right GNSS speeds in a row and ran
+// 78 m RMS off (max 634 m). Now the bank also waits for bank.min_fixes (6) fixes. Through the CLI on 30 seeds: worst
+// 3.5 m RMS, median 2.8 m (was worst 78 m). Bounds: 10 m RMS, the mount within 5 deg; the old rule (no fix count)
+// must still fail here.
+TEST(NavigatorBank, SparseFixesBankWaitsForEnoughOfThem) {
+  sim::SimOutput s = drive(1, 300.0);
+  std::vector<GnssFix> kept;
+  for (std::size_t i = 0; i < s.gnss.fixes.size(); i += 5) kept.push_back(s.gnss.fixes[i]);
+  s.gnss.fixes = kept;
+  auto run = [&](double min_fixes) {
+    FilterConfig cfg = default_config();
+    cfg.bank_min_fixes = min_fixes;
+    const Scored o = run_scored(s, cfg);
+    std::printf("0.2 Hz fixes, seed 1, bank.min_fixes %g: bank ended at %.1f s, mount error %.2f deg, vehicle yaw "
+                "RMS %.2f deg, horizontal position RMS %.1f m after 60 s\n",
+                min_fixes, o.sm.bank.end_time, o.mount_err_deg, o.yaw_rms_deg, o.pos_rms_m);
+    return o;
+  };
+  const Scored now = run(default_config().bank_min_fixes);
+  EXPECT_GT(now.scored, 1000);
+  EXPECT_LT(now.pos_rms_m, 10.0);
+  EXPECT_LT(now.mount_err_deg, 5.0);
+  EXPECT_GE(now.sm.bank.end_time - now.sm.bank.start_time, 5.0 * (default_config().bank_min_fixes - 1));
+  const Scored old = run(0.0);
+  ASSERT_GT(old.pos_rms_m, 20.0) << "the old rule no longer fails on this drive: pick another for the guard";
 }
 
 // Fixes without speed or course (GPX tracks, GGA-only NMEA): before init.position_baseline_s every such trip failed

@@ -80,6 +80,11 @@ struct FilterConfig {
   int bank_size = 8;
   double bank_weight_threshold = 0.99;
   double bank_min_time_s = 10.0;
+  // The bank's decision needs GNSS evidence, not just time: the NHC tells the hypotheses apart within seconds, and
+  // with fixes 5 s apart (0.2 Hz) a winner chosen after two fixes had its mount 37 deg off with an SD of 2 deg; the
+  // filter then gated out the right GNSS speeds and ran 78 m RMS off (simulated drive, seed 1). At 1 Hz min_time_s
+  // already covers it.
+  double bank_min_fixes = 6;
   double bank_max_time_s = 100.0;
   // Low: a long straight at constant speed tells the hypotheses apart by noise only, and at 1e-6 the true one was
   // once dropped there (position-only GNSS, default scenario seed 12: vehicle yaw 77 deg RMS, tests/test_navigator.cpp).
