@@ -120,6 +120,7 @@ paper: build
 	@cat /proc/loadavg > $(PAPER_OUT)/loadavg.txt 2>/dev/null || true
 	@date +%s.%N > $(PAPER_OUT)/.start
 	$(CLI) montecarlo --paper $(PAPER_DATA)/trajectory --runs $(PAPER_RUNS) --seed 1 --config $(PAPER_CFG) -o $(PAPER_OUT)/mc_paper
+	$(CLI) montecarlo --paper $(PAPER_DATA)/trajectory --runs $(PAPER_RUNS) --seed 1 --config $(PAPER_CFG) --smooth -o $(PAPER_OUT)/mc_paper_smooth
 	$(CLI) montecarlo --realizations $(PAPER_DATA) --config $(PAPER_CFG) -o $(PAPER_OUT)/mc_saved
 	$(CLI) montecarlo --scenario scenarios/default.yaml --runs $(SIM_RUNS) --seed 1 -o $(PAPER_OUT)/mc_sim
 	$(CLI) outage --paper $(PAPER_DATA) --config $(PAPER_CFG) -o $(PAPER_OUT)/outage_paper

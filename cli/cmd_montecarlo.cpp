@@ -29,7 +29,7 @@ struct McArgs {
   std::uint64_t seed = 1;
   int threads = 0;
   double settle = 60.0, grid = 0.0, converge = 5.0, fail = 5.0;
-  bool quiet = false;
+  bool quiet = false, smooth = false;
   CLI::Option* paper_opt = nullptr;
   CLI::Option* runs_opt = nullptr;
 };
@@ -82,6 +82,7 @@ int montecarlo_cmd(McArgs& a) {
   opt.settle_s = a.settle;
   opt.converge_deg = a.converge;
   opt.fail_deg = a.fail;
+  opt.smooth = a.smooth;
   json source;
   studies::TrialSource src;
   int runs = a.runs;
@@ -141,8 +142,9 @@ int montecarlo_cmd(McArgs& a) {
     f.commit();
   }
   if (!a.quiet) {
-    std::printf("phonenav montecarlo: %d %s, %d threads, %.2f s wall (settle %.0f s)\n", runs, what.c_str(),
-                j["threads"].get<int>(), j["wall_time_s"].get<double>(), opt.settle_s);
+    std::printf("phonenav montecarlo: %d %s, %d threads, %.2f s wall (settle %.0f s)%s\n", runs, what.c_str(),
+                j["threads"].get<int>(), j["wall_time_s"].get<double>(), opt.settle_s,
+                opt.smooth ? ", smoothed (run --smooth)" : "");
     print_block(j["results"], "ours:");
     if (j.contains("reference")) print_block(j["reference"], "the authors' filter on the same inputs:");
     std::printf("  zero estimate, RMSE over the whole run: roll %.2f  pitch %.2f deg (the paper: 5.74, 4.29)\n",
@@ -174,6 +176,7 @@ Registrar reg("montecarlo", [](CLI::App& app, int* rc) {
   s->add_option("--converge-deg", a->converge, "convergence threshold on the mount error")->capture_default_str();
   s->add_option("--fail-deg", a->fail, "a run fails when its final mount error is above this")->capture_default_str();
   s->add_option("-o,--out", a->out, "output folder")->capture_default_str();
+  s->add_flag("--smooth", a->smooth, "score the whole-trip smoother (run --smooth) instead of the forward filter");
   s->add_flag("-q,--quiet", a->quiet, "no summary, no progress bar");
   s->callback([a, rc] { *rc = montecarlo_cmd(*a); });
 });

@@ -236,6 +236,33 @@ TEST(MonteCarlo, PaperTrajectoryEightRunsAccuracy) {
   EXPECT_EQ(r.summary.at("per_run").size(), 8u);
 }
 
+// `montecarlo --smooth`: the same study scoring the whole-trip smoother. On fresh realizations of the paper's noise
+// model its whole-run pitch and yaw reach the smoothing issue's 0.8 deg and every angle beats the forward filter's
+// whole run (100 runs: roll 1.11, pitch 0.23, yaw 0.29 deg against 1.44 / 0.74 / 0.61; README, "Smoothing").
+TEST(MonteCarlo, SmoothedPaperRealizationsWholeRun) {
+  PHONENAV_REQUIRE_DATA("paper-sim/trajectory/imu_vehicle.csv");
+  auto traj = std::make_shared<PaperTrajectory>(load_paper_trajectory((paper_dir() / "trajectory").string()));
+  const TrialSource src = [traj](int i) { return paper_realization(*traj, run_seed(1, i)); };
+  MonteCarloOptions o;
+  const MonteCarloResult fwd = run_montecarlo(src, 6, paper_config(), o);
+  o.smooth = true;
+  const MonteCarloResult sm = run_montecarlo(src, 6, paper_config(), o);
+  EXPECT_TRUE(sm.summary.at("smoothed").get<bool>());
+  EXPECT_FALSE(fwd.summary.at("smoothed").get<bool>());
+  const auto& ws = sm.summary.at("results").at("vehicle_rmse_whole_deg");
+  const auto& wf = fwd.summary.at("results").at("vehicle_rmse_whole_deg");
+  std::printf("paper trajectory, 6 fresh realizations, whole run: smoothed roll %.2f pitch %.2f yaw %.2f deg, forward "
+              "%.2f %.2f %.2f\n",
+              ws.at("roll").get<double>(), ws.at("pitch").get<double>(), ws.at("yaw").get<double>(),
+              wf.at("roll").get<double>(), wf.at("pitch").get<double>(), wf.at("yaw").get<double>());
+  EXPECT_LE(ws.at("pitch").get<double>(), 0.8);
+  EXPECT_LE(ws.at("yaw").get<double>(), 0.8);
+  for (const char* a : {"roll", "pitch", "yaw"}) EXPECT_LT(ws.at(a).get<double>(), wf.at(a).get<double>()) << a;
+  // Every epoch from t = 0 is scored: the smoother backfills the rows before the filter's initialization.
+  EXPECT_EQ(sm.curves.rows.front()[1], 6.0);
+  EXPECT_EQ(sm.summary.at("results").at("failed").at("count").get<int>(), 0);
+}
+
 TEST(MonteCarlo, SavedRealizationsBesideTheAuthors) {
   PHONENAV_REQUIRE_DATA("paper-sim/run_002/reference_output.csv");
   const auto dirs = find_realizations(paper_dir().string());

@@ -5,6 +5,7 @@
 
 Inputs under --in (each optional; a missing one leaves its rows marked "not run"):
   mc_paper/results.json     100 realizations of the paper's noise model on its trajectory
+  mc_paper_smooth/results.json  the same 100, scored on the whole-trip smoother (montecarlo --smooth)
   mc_saved/results.json     the 20 saved realizations, ours beside the authors' reference_output.csv
   mc_sim/results.json       simulated drives (scenarios/default.yaml)
   outage_paper/results.json the authors' outage (68 s to the end, realizations 1-20)
@@ -102,6 +103,7 @@ def main():
     a = ap.parse_args()
 
     mc = load(a.indir, "mc_paper")
+    mcs = load(a.indir, "mc_paper_smooth")
     saved = load(a.indir, "mc_saved")
     sim = load(a.indir, "mc_sim")
     op = load(a.indir, "outage_paper")
@@ -144,6 +146,12 @@ def main():
               f"≤ {t} | {ok(rs[i] is not None and rs[i] <= t)} |")
         for i, k in enumerate(AX):
             w(f"| {k} RMSE, whole run | – | {AUTHORS['rmse_whole'][i]:.2f} | {f2(rw[i])} | – | |")
+        rsm = g(mcs, "results")
+        if rsm:
+            for i, k in enumerate(AX):
+                v = g(rsm, "vehicle_rmse_whole_deg", k)
+                w(f"| {k} RMSE, whole run, **smoothed** (`--smooth`, same {mcs['runs']} realizations) | – | "
+                  f"{AUTHORS['rmse_whole'][i]:.2f} | **{f2(v)}** | ≤ 0.8 (smoothing issue) | {ok(v is not None and v <= 0.8)} |")
         for i, k in enumerate(AX):
             rr = ratio[i]
             met = rr is not None and abs(rr - 1.0) <= TARGETS["sd_ratio"]
@@ -439,6 +447,14 @@ def main():
             misses.append(f"{g(r, 'failed', 'count')} failed runs (seeds {g(r, 'failed', 'seeds')})")
         if mc.get("wall_time_s", 1e9) >= TARGETS["wall_100"]:
             misses.append(f"wall time {f2(mc.get('wall_time_s'))} s for {mc['runs']} runs (target < 10 s)")
+    rsm = g(mcs, "results") if mcs else None
+    if rsm:
+        for k in AX:
+            v = g(rsm, "vehicle_rmse_whole_deg", k)
+            if v is None or v > 0.8:
+                why = ("; the zero-roll model's best constant offset over this trajectory's whole run is 1.40 deg "
+                       "(README, Smoothing)") if k == "roll" else ""
+                misses.append(f"smoothed {k} RMSE over the whole run is {f2(v)} deg (smoothing issue: ≤ 0.8){why}")
     if op:
         for i, tau in enumerate(AUTHORS["outage_tau"]):
             v = g(op, "aligned_rms_m", tau)
@@ -485,7 +501,8 @@ def main():
         w("")
     w("| study | wall time (s) | threads |")
     w("|---|---|---|")
-    for name, j in (("montecarlo, paper trajectory", mc), ("montecarlo, saved realizations", saved),
+    for name, j in (("montecarlo, paper trajectory", mc), ("montecarlo, paper trajectory, smoothed", mcs),
+                    ("montecarlo, saved realizations", saved),
                     ("montecarlo, simulated drives", sim), ("outage, paper data", op),
                     ("outage, paper trajectory, fresh realizations", opmc), ("outage, simulated drives", osim),
                     ("outage, real drive", oreal)):

@@ -152,6 +152,9 @@ struct MonteCarloOptions {
   double fail_deg = 5.0;      // failed run: final mount rotation error above this
   std::vector<double> report_at_s = {10.0, 30.0, 60.0};
   bool compare_reference = false;  // also score each trial's reference_output.csv (the authors' filter)
+  // Score the whole-trip smoother (run_smoothed, docs/smoother.md) instead of the forward filter: every row then
+  // carries the smoothed state and SDs, rows before initialization the backfilled ones (`montecarlo --smooth`).
+  bool smooth = false;
   std::function<void(int done, int total)> progress;  // called under a lock, in completion order
 };
 

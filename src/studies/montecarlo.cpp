@@ -28,6 +28,7 @@
 #include "phonenav/ekf.hpp"
 #include "phonenav/error.hpp"
 #include "phonenav/run.hpp"
+#include "phonenav/smoother.hpp"
 #include "phonenav/studies.hpp"
 
 namespace phonenav::studies {
@@ -473,7 +474,7 @@ RunRecord score_trial(const Trial& tr, int index, const FilterConfig& cfg, const
   ro.keep_uninitialized = true;
   NavEpoch last;
   bool any = false;
-  RunResult res = run_filter(tr.imu, tr.gnss, cfg, ro, [&](const NavEpoch& e) {
+  const auto score_row = [&](const NavEpoch& e) {
     const double tau = e.time - t0;
     BinVals v;
     bool ok = e.status != NavStatus::Uninitialized;
@@ -506,7 +507,8 @@ RunRecord score_trial(const Trial& tr, int index, const FilterConfig& cfg, const
     rec.ours.add(tau, ok, v, grid, tr.has_mount ? thr : std::numeric_limits<double>::infinity());
     last = e;
     any = true;
-  });
+  };
+  RunResult res = opt.smooth ? run_smoothed(tr.imu, tr.gnss, cfg, ro, score_row) : run_filter(tr.imu, tr.gnss, cfg, ro, score_row);
   rec.summary = res.summary;
   rec.ours.finish(grid, opt.settle_s);
   if (any && last.status != NavStatus::Uninitialized) {
@@ -590,6 +592,7 @@ MonteCarloResult run_montecarlo(const TrialSource& source, int runs, const Filte
   j["threads"] = threads;
   j["wall_time_s"] = wall;
   j["settle_s"] = opt.settle_s;
+  j["smoothed"] = opt.smooth;
   j["grid_s"] = opt.grid_s;
   j["span_s"] = t_end;
   std::vector<const Scored*> so, sr;
