@@ -126,7 +126,7 @@ Registrar reg("run", [](CLI::App& app, int* rc) {
   s->add_option("--events", a->events, "events.csv to write: harsh acceleration/braking/cornering (counts in summary.json)");
   a->events_opt.add_to(s, /*own_command=*/false);
   s->add_option("--rate", a->rate, "output rate in Hz (default: every IMU epoch)")->check(CLI::NonNegativeNumber);
-  s->add_option("--format", a->format, "input format: csv (default), or an importer's name (see `phonenav import --help`)");
+  s->add_option("--format", a->format, std::string("input format (docs/formats.md): ") + kTripFormats + "; default csv");
   s->add_flag("--smooth", a->smooth,
               "smooth over the whole trip (backward pass; the bank's winner from the start; docs/smoother.md)");
   s->add_option("--smooth-form", a->smooth_form,

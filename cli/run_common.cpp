@@ -56,7 +56,7 @@ TripInput load_trip(const std::string& format, const std::string& imu, const std
     t.gnss = std::move(r.gnss);
     for (auto& w : r.stats.warnings) t.warnings.push_back(w);
   } else {
-    throw ConfigError("unknown --format '" + format + "' (csv, gnsslogger, comma2k19, rtklibexplorer, nmea, rtklib-pos)");
+    throw ConfigError("unknown --format '" + format + "' (" + kTripFormats + ")");
   }
   check_overlap(t, imu, gnss);
   return t;
