@@ -336,6 +336,11 @@ class Engine {
         break;  // oldest first: the longest baseline
       }
     }
+    // Sparser fixes (init.sparse_baseline_s): the newest earlier one, i.e. the shortest baseline there is.
+    for (auto it = init_fixes_.rbegin(); !old && it != init_fixes_.rend(); ++it) {
+      const double dt = fx.time - it->time;
+      if (dt >= 0.9 && dt <= cfg_.init_sparse_baseline_s + 1e-9) old = &*it;
+    }
     if (!old) return false;
     const double dt = fx.time - old->time;
     const Vec3 d = earth::ned_exact({old->lat, old->lon, old->alt}, {fx.lat, fx.lon, fx.alt});
@@ -361,6 +366,10 @@ class Engine {
     // The chord is the velocity at its middle: a speed change (acceleration) and a heading change (turn rate) over
     // half the baseline are added to the noise (seen: a car speeding up from rest initialized 4 m/s slow, a 3.3
     // sigma error at the noise-only SD, and the bank settled on a mount 43 deg off).
+    // A sparse chord (init.sparse_baseline_s) only while driving steadily: over 5 s a car speeding up at 1.5 m/s^2
+    // left the chord 7 m/s slow; with fixes that far apart the filter does not recover from such a start.
+    if (dt > cfg_.init_position_baseline_s + 1e-9 && (0.5 * acc_h * dt > 1.0 || 0.5 * rate * dt > 5.0 * kDeg))
+      return false;
     vel_sd = std::max(cfg_.init_vel_sd, std::hypot(sp, 0.5 * acc_h * dt));
     course_sd = std::hypot(cfg_.init_course_sd, std::hypot(sp / std::max(speed, 1e-3), 0.5 * rate * dt));
     return true;
@@ -376,8 +385,8 @@ class Engine {
       const bool ok = !(fx.has_speed() && fx.speed < cfg_.init_min_speed) &&
                       velocity_from_positions(fx, speed, course, vel_sd, course_sd);
       init_fixes_.push_back(fx);
-      while (!init_fixes_.empty() && fx.time - init_fixes_.front().time > cfg_.init_position_baseline_s + 1e-9)
-        init_fixes_.pop_front();
+      const double keep = std::max(cfg_.init_position_baseline_s, cfg_.init_sparse_baseline_s);
+      while (!init_fixes_.empty() && fx.time - init_fixes_.front().time > keep + 1e-9) init_fixes_.pop_front();
       if (!ok) return false;
     }
     if (speed < cfg_.init_min_speed) return false;

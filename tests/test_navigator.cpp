@@ -417,6 +417,40 @@ TEST(NavigatorBank, SparseFixesBankWaitsForEnoughOfThem) {
   ASSERT_GT(old.pos_rms_m, 20.0) << "the old rule no longer fails on this drive: pick another for the guard";
 }
 
+// Position-only fixes 5 s apart (a GPX track logged every 5 s): no two fixes are within init.position_baseline_s
+// (3 s), and such a track never initialized. Now the chord to the newest earlier fix up to init.sparse_baseline_s
+// (12 s) back initializes it, but only while the IMU shows steady driving (speed change and heading change over
+// half the chord below 1 m/s and 5 deg): from a chord taken while speeding up, seed 1 started 7 m/s slow and ran
+// 409 m RMS off. Through the CLI on 30 seeds (every fifth fix, speed and course blanked): all initialize, 28 within
+// 8.5 m RMS (median 3.7 m); 2 are not (51 m, and 497 m with the inconsistency warning: a bank settled during a
+// constant-speed cruise, where the phone-yaw hypothesis and its 180-degree twin differ by noise). Bounds: 10 m RMS,
+// mount within 5 deg; with sparse_baseline_s 0 it must not initialize.
+TEST(NavigatorInit, SparsePositionOnlyFixesInitialize) {
+  for (const std::uint64_t seed : {1u, 3u}) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    sim::SimOutput s = drive(seed, 600.0);
+    std::vector<GnssFix> kept;
+    for (std::size_t i = 0; i < s.gnss.fixes.size(); i += 5) {
+      GnssFix f = s.gnss.fixes[i];
+      f.speed = f.course = f.speed_acc = f.course_acc = kNaN;
+      kept.push_back(f);
+    }
+    s.gnss.fixes = kept;
+    const Scored o = run_scored(s, default_config());
+    ASSERT_TRUE(o.sm.initialized);
+    std::printf("position-only fixes at 0.2 Hz, seed %d: initialized at %.1f s, bank ended %.1f s, mount error %.2f "
+                "deg, vehicle yaw RMS %.2f deg, horizontal position RMS %.1f m after 60 s\n",
+                static_cast<int>(seed), o.sm.init_time, o.sm.bank.end_time, o.mount_err_deg, o.yaw_rms_deg, o.pos_rms_m);
+    EXPECT_TRUE(o.sm.init_from_positions);
+    EXPECT_GT(o.scored, 1000);
+    EXPECT_LT(o.pos_rms_m, 10.0);
+    EXPECT_LT(o.mount_err_deg, 5.0);
+    FilterConfig old = default_config();
+    old.init_sparse_baseline_s = 0.0;
+    EXPECT_FALSE(run_scored(s, old).sm.initialized);
+  }
+}
+
 // Fixes without speed or course (GPX tracks, GGA-only NMEA): before init.position_baseline_s every such trip failed
 // ("never initialized"). The first velocity now comes from two position fixes 0.9-3 s apart, once its speed is
 // at least init.min_speed_mps and 5 times its noise (sqrt(2) h_acc / dt). Seed 13 stands still for 11 s: with

@@ -75,6 +75,10 @@ struct FilterConfig {
   // Fixes without speed or course (GGA-only NMEA, GPX tracks): the first velocity from two position fixes at most
   // this far apart (and at least 0.9 s); 0: initialize only from a fix with speed and course.
   double init_position_baseline_s = 3.0;
+  // Sparser fixes (a GPX track logged every 5 s): with no fix 0.9 s to position_baseline_s back, the chord to the
+  // newest earlier fix at most this far back (its SDs widened by the turn rate and acceleration over half of it).
+  // Without it such a track never initialized. Only position_baseline_s .. this: 1 Hz fixes are unaffected.
+  double init_sparse_baseline_s = 12.0;
 
   // --- yaw-hypothesis bank ---
   int bank_size = 8;
