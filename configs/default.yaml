@@ -45,7 +45,7 @@ init:
   vel_sd_mps: 0.5  # initial velocity 1-sigma, m/s
   pos_sd_m: 5  # initial position 1-sigma without h_acc, m
   position_baseline_s: 3  # fixes without speed or course: the first velocity from two fixes at most this far apart (at least 0.9 s; 0 = only from a fix with speed and course), s
-  sparse_baseline_s: 12  # fixes sparser than position_baseline_s: the chord to the newest earlier fix at most this far back, s
+  sparse_baseline_s: 12  # fixes sparser than position_baseline_s: the chord to the newest earlier fix at most this far back, taken while the IMU shows steady driving, s
 bank:
   hypotheses: 8  # initial phone-yaw hypotheses, spaced uniformly
   weight_threshold: 0.99  # the bank ends when one hypothesis holds this share

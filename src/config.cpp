@@ -62,7 +62,7 @@ const std::vector<Key>& keys() {
       {"vel_sd_mps", &FilterConfig::init_vel_sd, 1.0, "initial velocity 1-sigma, m/s", "init"},
       {"pos_sd_m", &FilterConfig::init_pos_sd, 1.0, "initial position 1-sigma without h_acc, m", "init"},
       {"position_baseline_s", &FilterConfig::init_position_baseline_s, 1.0, "fixes without speed or course: the first velocity from two fixes at most this far apart (at least 0.9 s; 0 = only from a fix with speed and course), s", "init"},
-      {"sparse_baseline_s", &FilterConfig::init_sparse_baseline_s, 1.0, "fixes sparser than position_baseline_s: the chord to the newest earlier fix at most this far back, s", "init"},
+      {"sparse_baseline_s", &FilterConfig::init_sparse_baseline_s, 1.0, "fixes sparser than position_baseline_s: the chord to the newest earlier fix at most this far back, taken while the IMU shows steady driving, s", "init"},
       {"weight_threshold", &FilterConfig::bank_weight_threshold, 1.0, "the bank ends when one hypothesis holds this share", "bank"},
       {"min_time_s", &FilterConfig::bank_min_time_s, 1.0, "the bank runs at least this long, s", "bank"},
       {"min_fixes", &FilterConfig::bank_min_fixes, 1.0, "and until at least this many GNSS fixes were applied (sparse fixes: time alone is no evidence)", "bank"},

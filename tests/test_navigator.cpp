@@ -440,7 +440,8 @@ TEST(NavigatorInit, SparsePositionOnlyFixesInitialize) {
     ASSERT_TRUE(o.sm.initialized);
     std::printf("position-only fixes at 0.2 Hz, seed %d: initialized at %.1f s, bank ended %.1f s, mount error %.2f "
                 "deg, vehicle yaw RMS %.2f deg, horizontal position RMS %.1f m after 60 s\n",
-                static_cast<int>(seed), o.sm.init_time, o.sm.bank.end_time, o.mount_err_deg, o.yaw_rms_deg, o.pos_rms_m);
+                static_cast<int>(seed), o.sm.init_time, o.sm.bank.end_time, o.mount_err_deg, o.yaw_rms_deg,
+                o.pos_rms_m);
     EXPECT_TRUE(o.sm.init_from_positions);
     EXPECT_GT(o.scored, 1000);
     EXPECT_LT(o.pos_rms_m, 10.0);

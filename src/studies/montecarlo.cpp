@@ -508,7 +508,8 @@ RunRecord score_trial(const Trial& tr, int index, const FilterConfig& cfg, const
     last = e;
     any = true;
   };
-  RunResult res = opt.smooth ? run_smoothed(tr.imu, tr.gnss, cfg, ro, score_row) : run_filter(tr.imu, tr.gnss, cfg, ro, score_row);
+  RunResult res = opt.smooth ? run_smoothed(tr.imu, tr.gnss, cfg, ro, score_row)
+                             : run_filter(tr.imu, tr.gnss, cfg, ro, score_row);
   rec.summary = res.summary;
   rec.ours.finish(grid, opt.settle_s);
   if (any && last.status != NavStatus::Uninitialized) {
