@@ -10,6 +10,7 @@
 #include <deque>
 #include <limits>
 #include <variant>
+#include <vector>
 
 #include "phonenav/error.hpp"
 #include "phonenav/models/gnss.hpp"
@@ -403,7 +404,15 @@ class Engine {
       sum_.level_from_quiet_window = false;
     }
     const Mat3 C_t_b = Rz(course);
-    const int K = (L::has_mount || cfg_.bank_size > 0) ? std::max(1, cfg_.bank_size) : 1;
+    int K = (L::has_mount || cfg_.bank_size > 0) ? std::max(1, cfg_.bank_size) : 1;
+    // Sparse fixes: a hypothesis half a spacing off drifts sideways between fixes for as long as they are apart
+    // (NHC along the wrong axis), so the spacing shrinks with the fix interval beyond kSparseFixInterval. Seen at
+    // 0.1 Hz: with 8 hypotheses (22.5 deg from the truth at worst, 10 s between fixes) the bank's winner ran
+    // 607 m RMS off (seed 10); with 16, 3.2 m. At 1 Hz and 0.2 Hz K is unchanged.
+    if (K > 1) {
+      const double T = median_fix_interval();
+      if (T > 1.25 * kSparseFixInterval) K = std::min(4 * K, static_cast<int>(std::ceil(K * T / kSparseFixInterval)));
+    }
     const double spacing = 2.0 * kPi / K;
     const double yaw_sd = K > 1 ? 0.433 * spacing : 3.0 * kDeg;
     const double lag = t_now - fx.time;
@@ -472,6 +481,15 @@ class Engine {
     return true;
   }
 
+  /// The median interval of the fixes before initialization (the last kFixTimesKept), 0 when fewer than two.
+  double median_fix_interval() const {
+    std::vector<double> d;
+    for (std::size_t i = 1; i < pre_fix_times_.size(); ++i) d.push_back(pre_fix_times_[i] - pre_fix_times_[i - 1]);
+    if (d.empty()) return 0.0;
+    std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+    return d[d.size() / 2];
+  }
+
   // ---------- GNSS ----------
   void process_pending(double t_now) {
     while (!pending_.empty() && pending_.front().time <= t_now + 1e-9) {
@@ -482,6 +500,8 @@ class Engine {
         last_fix_speed_time_ = fx.time;
       }
       if (!initialized_) {
+        pre_fix_times_.push_back(fx.time);
+        while (pre_fix_times_.size() > kFixTimesKept) pre_fix_times_.pop_front();
         if (!try_initialize(fx, t_now)) ++sum_.gnss_before_init;
         continue;
       }
@@ -1141,6 +1161,9 @@ class Engine {
   double last_pseudo_time_ = -1e300;
   double bank_paused_ = 0.0;  // s of standstill while the bank ran
   long bank_fixes_ = 0;       // GNSS fixes applied while the bank ran (bank.min_fixes)
+  static constexpr std::size_t kFixTimesKept = 6;      // fix times before initialization (median_fix_interval)
+  static constexpr double kSparseFixInterval = 5.0;    // s: fixes further apart get a finer bank (try_initialize)
+  std::deque<double> pre_fix_times_;
   int epochs_since_renorm_ = 0;
 
   mutable NavEpoch epoch_;

@@ -417,6 +417,35 @@ TEST(NavigatorBank, SparseFixesBankWaitsForEnoughOfThem) {
   ASSERT_GT(old.pos_rms_m, 20.0) << "the old rule no longer fails on this drive: pick another for the guard";
 }
 
+// Fixes 10 s apart (0.1 Hz), default-scenario seed 10: a yaw hypothesis half the bank's spacing off (22.5 deg with
+// 8) drives the NHC along the wrong axis for 10 s between fixes; the bank's winner then ran 607 m RMS off. The bank
+// now gets finer with the fix interval beyond 1.25 x 5 s (K = 8 T / 5 s: 16 at 0.1 Hz; unchanged at 1 and 0.2 Hz).
+// Through the CLI on 30 seeds at 0.1 Hz: 1 drive off (seed 15, 449 m; 347 m with 8) against 2 with 8, median 3.2 m.
+// Bounds: 10 m RMS; with bank.hypotheses 4 (8 after the rule, the old bank) this drive must still fail.
+TEST(NavigatorBank, VerySparseFixesGetAFinerBank) {
+  sim::SimOutput s = drive(10, 600.0);
+  std::vector<GnssFix> kept;
+  for (std::size_t i = 0; i < s.gnss.fixes.size(); i += 10) kept.push_back(s.gnss.fixes[i]);
+  s.gnss.fixes = kept;
+  auto run = [&](int hypotheses) {
+    FilterConfig cfg = default_config();
+    cfg.bank_size = hypotheses;
+    const Scored o = run_scored(s, cfg);
+    std::printf("0.1 Hz fixes, seed 10, bank.hypotheses %d: %d hypotheses run, bank ended at %.1f s, mount error "
+                "%.2f deg, horizontal position RMS %.1f m after 60 s\n",
+                hypotheses, o.sm.bank.size, o.sm.bank.end_time, o.mount_err_deg, o.pos_rms_m);
+    return o;
+  };
+  const Scored now = run(default_config().bank_size);
+  EXPECT_EQ(now.sm.bank.size, 2 * default_config().bank_size);
+  EXPECT_GT(now.scored, 1000);
+  EXPECT_LT(now.pos_rms_m, 10.0);
+  EXPECT_LT(now.mount_err_deg, 5.0);
+  const Scored old = run(default_config().bank_size / 2);
+  EXPECT_EQ(old.sm.bank.size, default_config().bank_size);
+  ASSERT_GT(old.pos_rms_m, 20.0) << "8 hypotheses no longer fail on this drive: pick another for the guard";
+}
+
 // Position-only fixes 5 s apart (a GPX track logged every 5 s): no two fixes are within init.position_baseline_s
 // (3 s), and such a track never initialized. Now the chord to the newest earlier fix up to init.sparse_baseline_s
 // (12 s) back initializes it, but only while the IMU shows steady driving (speed change and heading change over
