@@ -353,6 +353,22 @@ Scored run_scored(const sim::SimOutput& s, const FilterConfig& cfg) {
   return o;
 }
 
+// run_scored with one line printed: what was run, the bank, the mount error and the RMS after 60 s.
+Scored run_reported(const sim::SimOutput& s, const FilterConfig& cfg, const std::string& what) {
+  const Scored o = run_scored(s, cfg);
+  std::printf("%s: %d hypotheses, bank ended at %.1f s, mount error %.2f deg, vehicle yaw RMS %.2f deg, horizontal "
+              "position RMS %.1f m after 60 s\n",
+              what.c_str(), o.sm.bank.size, o.sm.bank.end_time, o.mount_err_deg, o.yaw_rms_deg, o.pos_rms_m);
+  return o;
+}
+
+// Sparse GNSS: keeps fixes 0, n, 2n, ... of the drive (n = 5: 0.2 Hz from the simulator's 1 Hz).
+void keep_every_nth_fix(sim::SimOutput& s, std::size_t n) {
+  std::vector<GnssFix> kept;
+  for (std::size_t i = 0; i < s.gnss.fixes.size(); i += n) kept.push_back(s.gnss.fixes[i]);
+  s.gnss.fixes = std::move(kept);
+}
+
 }  // namespace
 
 // Position-only GNSS (no speed, no course: GGA-only NMEA, GPX tracks) on default-scenario seed 12: a straight at
@@ -396,24 +412,16 @@ TEST(NavigatorBank, PositionOnlyGnssKeepsTheTrueHypothesisThroughAStraight) {
 // must still fail here.
 TEST(NavigatorBank, SparseFixesBankWaitsForEnoughOfThem) {
   sim::SimOutput s = drive(1, 300.0);
-  std::vector<GnssFix> kept;
-  for (std::size_t i = 0; i < s.gnss.fixes.size(); i += 5) kept.push_back(s.gnss.fixes[i]);
-  s.gnss.fixes = kept;
-  auto run = [&](double min_fixes) {
-    FilterConfig cfg = default_config();
-    cfg.bank_min_fixes = min_fixes;
-    const Scored o = run_scored(s, cfg);
-    std::printf("0.2 Hz fixes, seed 1, bank.min_fixes %g: bank ended at %.1f s, mount error %.2f deg, vehicle yaw "
-                "RMS %.2f deg, horizontal position RMS %.1f m after 60 s\n",
-                min_fixes, o.sm.bank.end_time, o.mount_err_deg, o.yaw_rms_deg, o.pos_rms_m);
-    return o;
-  };
-  const Scored now = run(default_config().bank_min_fixes);
+  keep_every_nth_fix(s, 5);
+  FilterConfig cfg = default_config();
+  const std::string what = "0.2 Hz fixes, seed 1, bank.min_fixes ";
+  const Scored now = run_reported(s, cfg, what + std::to_string(static_cast<int>(cfg.bank_min_fixes)));
   EXPECT_GT(now.scored, 1000);
   EXPECT_LT(now.pos_rms_m, 10.0);
   EXPECT_LT(now.mount_err_deg, 5.0);
   EXPECT_GE(now.sm.bank.end_time - now.sm.bank.start_time, 5.0 * (default_config().bank_min_fixes - 1));
-  const Scored old = run(0.0);
+  cfg.bank_min_fixes = 0;
+  const Scored old = run_reported(s, cfg, what + "0");
   ASSERT_GT(old.pos_rms_m, 20.0) << "the old rule no longer fails on this drive: pick another for the guard";
 }
 
@@ -424,24 +432,15 @@ TEST(NavigatorBank, SparseFixesBankWaitsForEnoughOfThem) {
 // Bounds: 10 m RMS; with bank.hypotheses 4 (8 after the rule, the old bank) this drive must still fail.
 TEST(NavigatorBank, VerySparseFixesGetAFinerBank) {
   sim::SimOutput s = drive(10, 600.0);
-  std::vector<GnssFix> kept;
-  for (std::size_t i = 0; i < s.gnss.fixes.size(); i += 10) kept.push_back(s.gnss.fixes[i]);
-  s.gnss.fixes = kept;
-  auto run = [&](int hypotheses) {
-    FilterConfig cfg = default_config();
-    cfg.bank_size = hypotheses;
-    const Scored o = run_scored(s, cfg);
-    std::printf("0.1 Hz fixes, seed 10, bank.hypotheses %d: %d hypotheses run, bank ended at %.1f s, mount error "
-                "%.2f deg, horizontal position RMS %.1f m after 60 s\n",
-                hypotheses, o.sm.bank.size, o.sm.bank.end_time, o.mount_err_deg, o.pos_rms_m);
-    return o;
-  };
-  const Scored now = run(default_config().bank_size);
+  keep_every_nth_fix(s, 10);
+  FilterConfig cfg = default_config();
+  const Scored now = run_reported(s, cfg, "0.1 Hz fixes, seed 10, bank.hypotheses " + std::to_string(cfg.bank_size));
   EXPECT_EQ(now.sm.bank.size, 2 * default_config().bank_size);
   EXPECT_GT(now.scored, 1000);
   EXPECT_LT(now.pos_rms_m, 10.0);
   EXPECT_LT(now.mount_err_deg, 5.0);
-  const Scored old = run(default_config().bank_size / 2);
+  cfg.bank_size = default_config().bank_size / 2;
+  const Scored old = run_reported(s, cfg, "0.1 Hz fixes, seed 10, bank.hypotheses " + std::to_string(cfg.bank_size));
   EXPECT_EQ(old.sm.bank.size, default_config().bank_size);
   ASSERT_GT(old.pos_rms_m, 20.0) << "8 hypotheses no longer fail on this drive: pick another for the guard";
 }
@@ -458,13 +457,8 @@ TEST(NavigatorInit, SparsePositionOnlyFixesInitialize) {
   for (const std::uint64_t seed : {1u, 3u}) {
     SCOPED_TRACE("seed " + std::to_string(seed));
     sim::SimOutput s = drive(seed, 600.0);
-    std::vector<GnssFix> kept;
-    for (std::size_t i = 0; i < s.gnss.fixes.size(); i += 5) {
-      GnssFix f = s.gnss.fixes[i];
-      f.speed = f.course = f.speed_acc = f.course_acc = kNaN;
-      kept.push_back(f);
-    }
-    s.gnss.fixes = kept;
+    keep_every_nth_fix(s, 5);
+    for (GnssFix& f : s.gnss.fixes) f.speed = f.course = f.speed_acc = f.course_acc = kNaN;
     const Scored o = run_scored(s, default_config());
     ASSERT_TRUE(o.sm.initialized);
     std::printf("position-only fixes at 0.2 Hz, seed %d: initialized at %.1f s, bank ended %.1f s, mount error %.2f "
