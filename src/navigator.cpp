@@ -329,18 +329,20 @@ class Engine {
   bool velocity_from_positions(const GnssFix& fx, double& speed, double& course, double& vel_sd,
                                double& course_sd) const {
     if (!(cfg_.init_position_baseline_s > 0.0)) return false;
+    constexpr double kMinBaseline = 0.9;  // s: shorter chords are mostly the fixes' noise
     const GnssFix* old = nullptr;
     for (const GnssFix& p : init_fixes_) {
       const double dt = fx.time - p.time;
-      if (dt >= 0.9 && dt <= cfg_.init_position_baseline_s + 1e-9) {
+      if (dt >= kMinBaseline && dt <= cfg_.init_position_baseline_s + 1e-9) {
         old = &p;
         break;  // oldest first: the longest baseline
       }
     }
     // Sparser fixes (init.sparse_baseline_s): the newest earlier one, i.e. the shortest baseline there is.
+    const bool sparse = !old;
     for (auto it = init_fixes_.rbegin(); !old && it != init_fixes_.rend(); ++it) {
       const double dt = fx.time - it->time;
-      if (dt >= 0.9 && dt <= cfg_.init_sparse_baseline_s + 1e-9) old = &*it;
+      if (dt >= kMinBaseline && dt <= cfg_.init_sparse_baseline_s + 1e-9) old = &*it;
     }
     if (!old) return false;
     const double dt = fx.time - old->time;
@@ -369,8 +371,7 @@ class Engine {
     // sigma error at the noise-only SD, and the bank settled on a mount 43 deg off).
     // A sparse chord (init.sparse_baseline_s) only while driving steadily: over 5 s a car speeding up at 1.5 m/s^2
     // left the chord 7 m/s slow; with fixes that far apart the filter does not recover from such a start.
-    if (dt > cfg_.init_position_baseline_s + 1e-9 && (0.5 * acc_h * dt > 1.0 || 0.5 * rate * dt > 5.0 * kDeg))
-      return false;
+    if (sparse && (0.5 * acc_h * dt > 1.0 || 0.5 * rate * dt > 5.0 * kDeg)) return false;
     vel_sd = std::max(cfg_.init_vel_sd, std::hypot(sp, 0.5 * acc_h * dt));
     course_sd = std::hypot(cfg_.init_course_sd, std::hypot(sp / std::max(speed, 1e-3), 0.5 * rate * dt));
     return true;
