@@ -223,6 +223,8 @@ TEST(MonteCarlo, PaperTrajectoryEightRunsAccuracy) {
   // The oracle bound (AR(1) best linear unbiased estimate, tau 1.2 s): 1.104 from a dense solve of the Toeplitz
   // covariance in numpy on truth.csv, independent of this code's closed form.
   EXPECT_NEAR(r.summary.at("roll_oracle_bound_deg").at("after_settle").get<double>(), 1.104, 0.01);
+  // The same estimate from all 2 391 true roll samples (numpy on truth.csv: -1.399 deg): a smoother's roll error.
+  EXPECT_NEAR(r.summary.at("roll_oracle_bound_deg").at("smoothed_whole").get<double>(), 1.399, 0.01);
   // Accuracy after 60 s: at least as good as the authors' filter on this noise model (1.31 / 0.85 / 2.28 deg,
   // SOURCE.md), with a margin for 8 runs.
   EXPECT_LT(res.at("vehicle_rmse_after_settle_deg").at("roll").get<double>(), 2.0);

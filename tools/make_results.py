@@ -49,7 +49,7 @@ AUTHORS = {  # the authors' own filter on this noise model, 100 realizations (SO
     "outage_15": (21.0, 66.5, 131.0, 307.0),
 }
 TARGETS = {"rmse_settle": (1.0, 0.6, 1.5), "median_conv": 45.0, "sd_ratio": 0.30, "wall_100": 10.0,
-           "outage_ratio": 0.5, "dyn_equiv_acc": 0.05, "dyn_equiv_yaw_rate": 0.3}
+           "outage_ratio": 0.5, "dyn_equiv_acc": 0.05, "dyn_equiv_yaw_rate": 0.3, "smoothed_whole": 0.8}
 AX = ("roll", "pitch", "yaw")
 
 
@@ -104,6 +104,7 @@ def main():
 
     mc = load(a.indir, "mc_paper")
     mcs = load(a.indir, "mc_paper_smooth")
+    rsm = g(mcs, "results")
     saved = load(a.indir, "mc_saved")
     sim = load(a.indir, "mc_sim")
     op = load(a.indir, "outage_paper")
@@ -146,12 +147,12 @@ def main():
               f"≤ {t} | {ok(rs[i] is not None and rs[i] <= t)} |")
         for i, k in enumerate(AX):
             w(f"| {k} RMSE, whole run | – | {AUTHORS['rmse_whole'][i]:.2f} | {f2(rw[i])} | – | |")
-        rsm = g(mcs, "results")
         if rsm:
+            t = TARGETS["smoothed_whole"]
             for i, k in enumerate(AX):
                 v = g(rsm, "vehicle_rmse_whole_deg", k)
                 w(f"| {k} RMSE, whole run, **smoothed** (`--smooth`, same {mcs['runs']} realizations) | – | "
-                  f"{AUTHORS['rmse_whole'][i]:.2f} | **{f2(v)}** | ≤ 0.8 (smoothing issue) | {ok(v is not None and v <= 0.8)} |")
+                  f"{AUTHORS['rmse_whole'][i]:.2f} | **{f2(v)}** | ≤ {t} (smoothing issue) | {ok(v is not None and v <= t)} |")
         for i, k in enumerate(AX):
             rr = ratio[i]
             met = rr is not None and abs(rr - 1.0) <= TARGETS["sd_ratio"]
@@ -447,14 +448,15 @@ def main():
             misses.append(f"{g(r, 'failed', 'count')} failed runs (seeds {g(r, 'failed', 'seeds')})")
         if mc.get("wall_time_s", 1e9) >= TARGETS["wall_100"]:
             misses.append(f"wall time {f2(mc.get('wall_time_s'))} s for {mc['runs']} runs (target < 10 s)")
-    rsm = g(mcs, "results") if mcs else None
     if rsm:
+        t = TARGETS["smoothed_whole"]
         for k in AX:
             v = g(rsm, "vehicle_rmse_whole_deg", k)
-            if v is None or v > 0.8:
-                why = ("; the zero-roll model's best constant offset over this trajectory's whole run is 1.40 deg "
-                       "(README, Smoothing)") if k == "roll" else ""
-                misses.append(f"smoothed {k} RMSE over the whole run is {f2(v)} deg (smoothing issue: ≤ 0.8){why}")
+            if v is None or v > t:
+                why = (f"; the zero-roll model's best constant offset from the whole run's true roll is "
+                       f"{f2(g(mcs, 'roll_oracle_bound_deg', 'smoothed_whole'))} deg (README, Smoothing)"
+                       if k == "roll" else "")
+                misses.append(f"smoothed {k} RMSE over the whole run is {f2(v)} deg (smoothing issue: ≤ {t}){why}")
     if op:
         for i, tau in enumerate(AUTHORS["outage_tau"]):
             v = g(op, "aligned_rms_m", tau)

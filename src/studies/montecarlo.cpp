@@ -623,12 +623,22 @@ MonteCarloResult run_montecarlo(const TrialSource& source, int runs, const Filte
         {"whole", num(span(0.0, truth.rb))},
         {"note", "RMS of the running mean of the true roll since t0: the roll error of an estimate whose mean "
                  "roll since start-up is zero (the zero-roll pseudo-observation is the only roll information)"}};
+    // The oracle at the last covered bin has seen every true roll sample: the one constant offset a smoother (which
+    // uses the whole run) would carry on every row.
+    double last_ro = kNaN;
+    for (std::size_t k = truth.n.size(); k-- > 0;)
+      if (truth.n[k] > 0) {
+        last_ro = r2d(std::sqrt(truth.ro[k] / truth.n[k]));
+        break;
+      }
     j["roll_oracle_bound_deg"] = {
         {"after_settle", num(span(opt.settle_s, truth.ro))},
         {"whole", num(span(0.0, truth.ro))},
+        {"smoothed_whole", num(last_ro)},
         {"note", "RMS roll error of the best linear unbiased estimate of a constant roll offset from the true roll "
                  "since t0, with the phone's attitude known exactly and the roll the AR(1) of the zero-roll "
-                 "pseudo-observation (pseudo.roll_corr_time_s): what the zero-roll assumption permits on average"}};
+                 "pseudo-observation (pseudo.roll_corr_time_s): what the zero-roll assumption permits on average; "
+                 "smoothed_whole: the same from all of the run's true roll, the error on every row of a smoother"}};
   }
   if (any_ref) {
     std::vector<RunRecord*> rr;
