@@ -248,7 +248,8 @@ def main():
       "roll since start-up, with the phone's attitude known exactly and the roll the AR(1) process the "
       "pseudo-observation assumes (pseudo.roll_corr_time_s). It is what the zero-roll assumption permits *on "
       "average*. With the covariance estimated from this truth itself, instead of the AR(1), the same estimate "
-      "gives 1.12 deg (a one-off computation).")
+      "gives 1.12 deg (a one-off computation). Its `smoothed_whole` is the same estimate from all of the run's "
+      "true roll: the constant roll error a smoother, which uses the whole run, would carry on every row.")
     w("")
     w("Both exceed the 1.0 deg target on this realization. Ours comes out below them (it discounts the noisy first "
       "seconds, where the phone attitude is still uncertain), which is as much this realization's luck as skill: a "
