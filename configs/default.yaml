@@ -31,6 +31,7 @@ gnss:
   time_offset_min_s: -1  # lower bound of the estimated GNSS time offset, s
   time_offset_max_s: 3  # upper bound of the estimated GNSS time offset, s
   time_offset_min_change_s: 0.25  # an estimated GNSS time offset replaces time_offset_s only when it differs from it by more than this (and 3 SD), and an applied one returns to it within half of this, s
+  time_offset_lookahead_s: 300  # the GNSS time offset is looked for over at most this much of the trip before the filter starts (0: only online), s
 pseudo:
   estimate_lever_arm: false  # estimate the forward lever arm from the turns
   lever_arm_x_m: 0  # phone offset from the rear-axle centre, forward, m

@@ -49,6 +49,7 @@ const std::vector<Key>& keys() {
       {"time_offset_min_s", &FilterConfig::gnss_time_offset_min, 1.0, "lower bound of the estimated GNSS time offset, s", "gnss"},
       {"time_offset_max_s", &FilterConfig::gnss_time_offset_max, 1.0, "upper bound of the estimated GNSS time offset, s", "gnss"},
       {"time_offset_min_change_s", &FilterConfig::gnss_time_offset_min_change, 1.0, "an estimated GNSS time offset replaces time_offset_s only when it differs from it by more than this (and 3 SD), and an applied one returns to it within half of this, s", "gnss"},
+      {"time_offset_lookahead_s", &FilterConfig::gnss_time_offset_lookahead, 1.0, "the GNSS time offset is looked for over at most this much of the trip before the filter starts (0: only online), s", "gnss"},
       {"rate_hz", &FilterConfig::pseudo_rate_hz, 1.0, "pseudo-observations applied at most this often, Hz", "pseudo"},
       {"nhc_sd_mps", &FilterConfig::nhc_sd, 1.0, "SD of the lateral/vertical vehicle velocity (NHC violation), m/s", "pseudo"},
       {"nhc_corr_time_s", &FilterConfig::nhc_corr_time, 1.0, "its correlation time; per update sd^2*max(1, 2 tau/dt), s", "pseudo"},
@@ -244,6 +245,8 @@ FilterConfig from_node(const YAML::Node& root, const std::string& name) {
     throw ConfigError(name + ": gnss.time_offset_min_s must not exceed gnss.time_offset_max_s (both within +-10 s)");
   if (c.gnss_time_offset < c.gnss_time_offset_min || c.gnss_time_offset > c.gnss_time_offset_max)
     throw ConfigError(name + ": gnss.time_offset_s must be within [time_offset_min_s, time_offset_max_s]");
+  if (!(c.gnss_time_offset_lookahead >= 0.0 && c.gnss_time_offset_lookahead <= 3600.0))
+    throw ConfigError(name + ": gnss.time_offset_lookahead_s must be within [0, 3600]");
   if (std::abs(c.lever_arm_b.x()) > 10.0 || std::abs(c.lever_arm_b.y()) > 10.0 || std::abs(c.lever_arm_b.z()) > 10.0)
     throw ConfigError(name + ": pseudo.lever_arm_{x,y,z}_m must be within +-10 m");
   if (c.hd_onset_margin_s < 0.0) throw ConfigError(name + ": handling.onset_margin_s must not be negative");

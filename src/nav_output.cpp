@@ -171,7 +171,9 @@ nlohmann::json summary_json(const NavSummary& s, const NavEpoch& last, const Fil
                {"time_offset_sd_s", num(s.time_offset_sd)},
                {"time_offset_estimated", s.time_offset_estimated},
                {"time_offset_estimate_s", num(s.time_offset_estimate)},
-               {"time_offset_pairs", s.time_offset_pairs}};
+               {"time_offset_pairs", s.time_offset_pairs},
+               {"time_offset_lookahead_s", num(s.time_offset_seed)},
+               {"time_offset_lookahead_sd_s", num(s.time_offset_seed_sd)}};
   if (s.speed_samples > 0)
     j["speed_aid"] = {{"samples", s.speed_samples},         {"dropped", s.speed_dropped},
                       {"enabled", cfg.speed_enabled},         {"scale_estimate", num(s.speed_scale)},

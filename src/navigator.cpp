@@ -110,6 +110,21 @@ void derive_epoch_outputs(const Nominal& x, const Eigen::Matrix<double, 15, 15>&
 
 namespace {
 
+}  // namespace
+
+TimeOffsetOptions time_offset_options(const FilterConfig& c) {
+  TimeOffsetOptions to;
+  to.min_s = c.gnss_time_offset_min;
+  to.max_s = c.gnss_time_offset_max;
+  to.min_speed = std::max(c.gnss_course_min_speed, 3.0);
+  // 50 pairs (a minute of turning at 1 Hz): at 30 the RTK drive's first estimates were 0.22 +- 0.06 s and
+  // 0.16 +- 0.09 s against the 0.10-0.15 s of the whole drive.
+  to.min_pairs = 50;
+  return to;
+}
+
+namespace {
+
 RelativeYawOptions relative_yaw_options(const FilterConfig& c) {
   RelativeYawOptions o;
   o.threshold = c.hd_rel_yaw;
@@ -160,14 +175,7 @@ class Engine {
     pseudo_gate1_ = c.pseudo_gate_prob > 0.0 ? chi2_quantile(1, c.pseudo_gate_prob) : 0.0;
     // Zero-velocity/zero-rotation updates are gated always: the detector can be late when the car starts off.
     stat_gate3_ = chi2_quantile(3, 0.9999);
-    TimeOffsetOptions to;
-    to.min_s = c.gnss_time_offset_min;
-    to.max_s = c.gnss_time_offset_max;
-    to.min_speed = std::max(c.gnss_course_min_speed, 3.0);
-    // 50 pairs (a minute of turning at 1 Hz): at 30 the RTK drive's first estimates were 0.22 +- 0.06 s and
-    // 0.16 +- 0.09 s against the 0.10-0.15 s of the whole drive.
-    to.min_pairs = 50;
-    toff_ = TimeOffsetEstimator(to);
+    toff_ = TimeOffsetEstimator(time_offset_options(c));
     offset_ = c.gnss_time_offset;
     kin_keep_s_ = std::max({c.gnss_max_lag, c.gnss_time_offset_max, c.speed_max_lag, 0.0}) + 0.5;
     speed_gate_ = c.speed_gate_prob > 0.0 ? chi2_quantile(1, c.speed_gate_prob) : 0.0;
@@ -326,6 +334,19 @@ class Engine {
     return epoch_;
   }
   bool initialized() const { return initialized_; }
+  double time_offset() const { return offset_; }
+  /// The offset found ahead of the filter (merge_trip's look-ahead over the trip's first minutes): used from the
+  /// first fix, by the rule update_time_offset applies to the online estimate, its SD the consider terms' until the
+  /// online estimate is ready. Before any IMU sample.
+  void seed_time_offset(double est, double sd) {
+    if (!std::isfinite(est) || !(sd > 0.0) || have_last_) return;
+    est = std::clamp(est, cfg_.gnss_time_offset_min, cfg_.gnss_time_offset_max);
+    const double change = std::abs(est - cfg_.gnss_time_offset);
+    seed_sd_ = sd;
+    sum_.time_offset_seed = est;
+    sum_.time_offset_seed_sd = sd;
+    if (change > 3.0 * sd && change > cfg_.gnss_time_offset_min_change) offset_ = est;
+  }
   double handling_onset() const { return handling_ ? onset_ : kNaN; }  // handling_: aligned filter only
   NavSummary summary() const {
     NavSummary s = sum_;
@@ -615,20 +636,12 @@ class Engine {
         last_fix_speed_ = fx.speed;
         last_fix_speed_time_ = fx.time;
       }
-      if (!initialized_) {
-        pre_fix_times_.push_back(fx.time);
-        while (pre_fix_times_.size() > kFixTimesKept) pre_fix_times_.pop_front();
-        if (!try_initialize(fx, t_now)) ++sum_.gnss_before_init;
-        if (fx.has_speed() && fx.has_course()) {
-          init_prev_fix_ = fx;
-          have_init_prev_fix_ = true;
-        }
-        continue;
-      }
       // A fused location holds its speed and course between their updates (seen 1-2.5 s on phones): a fix repeating
       // the previous fix's speed and course bit for bit measures them no more; applied again, a stale course pulls
       // the velocity off the car's axis in every turn (the handling detector's forward test then fired on
-      // simulated drives with 2 s holds, and each false event lost the alignment). Its position is still used.
+      // simulated drives with 2 s holds, and each false event lost the alignment). Its position is still used. Before
+      // initialization too: a held speed taken as fresh by the first update after it, 2.5 m/s behind a car speeding
+      // up, was gated out with the fresh ones after it, and the heading lost on a simulated drive.
       const bool sc = fx.has_speed() && fx.has_course();
       const bool held = sc && have_sc_prev_ && fx.speed == sc_prev_speed_ && fx.course == sc_prev_course_;
       if (sc) {
@@ -640,6 +653,16 @@ class Engine {
         ++sum_.gnss_held_speed_course;
         fx.speed = kNaN;
         fx.course = kNaN;
+      }
+      if (!initialized_) {
+        pre_fix_times_.push_back(fx.time);
+        while (pre_fix_times_.size() > kFixTimesKept) pre_fix_times_.pop_front();
+        if (!try_initialize(fx, t_now)) ++sum_.gnss_before_init;
+        if (fx.has_speed() && fx.has_course()) {
+          init_prev_fix_ = fx;
+          have_init_prev_fix_ = true;
+        }
+        continue;
       }
       for (auto& h : hyps_)
         if (h.active) apply_gnss(h, fx, t_now);
@@ -945,6 +968,7 @@ class Engine {
     if (toff_.ready()) return toff_.sd();
     // Fixes too sparse for the estimator's course pairs (0.2 Hz): it will never know the offset, and the prior
     // would discount every speed and course in a manoeuvre (seen: 32 of 107 positions gated out at 0.2 Hz).
+    if (std::isfinite(seed_sd_)) return seed_sd_;  // found ahead (seed_time_offset)
     return median_fix_interval() > 3.0 ? 0.0 : kOffsetPriorSd;
   }
 
@@ -1579,6 +1603,7 @@ class Engine {
   std::vector<Vec3> kin_v0_;     // each hypothesis' velocity before this epoch's propagation
   double lever_var_ = 4.0;       // m^2: variance of the forward lever arm estimate
   static constexpr double kLeverMin = -2.0, kLeverMax = 5.0;
+  double seed_sd_ = kNaN;  // s: SD of the offset found ahead (seed_time_offset); NaN: none
   static constexpr double kOffsetPriorSd = 1.0;  // s: the offset's SD before it is estimated  // m: where a phone in a car can be ahead of the axle
   GnssFix init_prev_fix_;        // the previous fix with speed and course before initialization
   bool have_init_prev_fix_ = false;
@@ -1642,6 +1667,14 @@ const NavEpoch& Navigator::current() const {
 double Navigator::handling_onset() const {
   if (auto* a = std::get_if<1>(&impl_->engine)) return a->handling_onset();
   return std::get<2>(impl_->engine).handling_onset();
+}
+double Navigator::time_offset() const {
+  if (auto* a = std::get_if<1>(&impl_->engine)) return a->time_offset();
+  return std::get<2>(impl_->engine).time_offset();
+}
+void Navigator::seed_time_offset(double est, double sd) {
+  if (auto* a = std::get_if<1>(&impl_->engine)) a->seed_time_offset(est, sd);
+  else std::get<2>(impl_->engine).seed_time_offset(est, sd);
 }
 bool Navigator::initialized() const {
   if (auto* a = std::get_if<1>(&impl_->engine)) return a->initialized();

@@ -156,6 +156,58 @@ TEST(FilterAccuracy, RealisticFamilyFiftySeeds) {
   EXPECT_LE(median, 1.0);
 }
 
+// Fixes stamped late (a fused phone location describes the car up to 2 s before its stamp), the default
+// configuration, latencies spread over (0, 2] s, 20 seeds (PHONENAV_TEST_SCALE: fewer, at least 6), each drive also
+// run with the fixes on time. Twice: plain late fixes (the offset estimate within 0.05 s of the latency), and as a
+// fused location delivers them (speed and course held over 2 s, low-passed over 0.3 s, in the on-time drive too).
+// Each time the late drives keep the on-time drives' accuracy: median vehicle yaw RMSE (t >= 120 s) at most 1.2
+// times theirs, every mount within 2 deg, no handling event. Before the fixes were handed over on time and the
+// offset looked for ahead: ratio 1.21 and a false handling event (plain), 1.3 at 1.5 s on the realistic family.
+TEST(FilterAccuracy, LateFixesAsGoodAsOnTime) {
+  const int kSeeds = phonenav::test_support::scaled(20, 6);
+  for (const bool fused : {false, true}) {
+    std::vector<Score> late(kSeeds), ontime(kSeeds);
+    std::vector<double> lat(kSeeds), est(kSeeds);
+    std::vector<long> events(kSeeds);
+    parallel_for(kSeeds, [&](int i) {
+      sim::Scenario sc = sim::default_scenario();
+      if (fused) {
+        sc.gnss_speed_course_hold_s = 2.0;
+        sc.gnss_fused_lag_s = 0.3;
+      }
+      const std::uint64_t seed = 7000 + static_cast<std::uint64_t>(i);
+      const sim::SimOutput s0 = sim::simulate(sc, seed);
+      ontime[i] = score(run_filter(s0.imu, s0.gnss, default_config()), s0.truth, s0.C_b_s, 120.0);
+      lat[i] = 2.0 * (i + 1) / kSeeds;
+      sc.gnss_latency_s = lat[i];
+      const sim::SimOutput s1 = sim::simulate(sc, seed);
+      const RunResult r = run_filter(s1.imu, s1.gnss, default_config());
+      late[i] = score(r, s1.truth, s1.C_b_s, 120.0);
+      est[i] = r.summary.time_offset_estimate;  // the offset in use stays 0 below gnss.time_offset_min_change_s
+      events[i] = r.summary.handling_events;
+    });
+    std::vector<double> y0, y1;
+    for (int i = 0; i < kSeeds; ++i) {
+      y0.push_back(rad2deg(std::sqrt(ontime[i].se[2] / ontime[i].n)));
+      y1.push_back(rad2deg(std::sqrt(late[i].se[2] / late[i].n)));
+      std::printf("%s latency %.2f s: offset estimate %.3f s, yaw RMSE %.2f deg (on time %.2f), mount %.2f deg, %ld "
+                  "events\n",
+                  fused ? "fused" : "plain", lat[i], est[i], y1.back(), y0.back(), late[i].mount_err_deg, events[i]);
+      if (!fused) {
+        EXPECT_NEAR(est[i], lat[i], 0.05) << "seed " << i;
+      }
+      EXPECT_LT(late[i].mount_err_deg, 2.0) << "seed " << i;
+      EXPECT_EQ(events[i], 0) << "seed " << i;
+    }
+    std::sort(y0.begin(), y0.end());
+    std::sort(y1.begin(), y1.end());
+    const double m0 = y0[y0.size() / 2], m1 = y1[y1.size() / 2];
+    std::printf("%s: median vehicle yaw RMSE late %.3f deg, on time %.3f deg, ratio %.2f\n", fused ? "fused" : "plain",
+                m1, m0, m1 / m0);
+    EXPECT_LE(m1, 1.2 * m0);
+  }
+}
+
 // The paper's own realizations (../shared/data/paper-sim, 20 saved runs): beat the authors' filter on every
 // angle for t >= 60 s (theirs over 100 realizations: roll 1.31, pitch 0.85, yaw 2.28 deg), no failed run,
 // and an SD that tracks the RMSE (theirs is 2.6 times too large).

@@ -17,6 +17,7 @@
 #include "phonenav/mechanization.hpp"
 #include "phonenav/nav_output.hpp"
 #include "phonenav/navigator.hpp"
+#include "phonenav/run_stream.hpp"
 #include "phonenav/run.hpp"
 #include "phonenav/sim/simulator.hpp"
 #include "test_util.hpp"
@@ -35,14 +36,18 @@ sim::Scenario handling_scenario() {
   return sc;
 }
 
-/// Runs the navigator over a simulated trip, calling cb(epoch, index of the IMU sample) after every sample.
+/// Runs the navigator over a simulated trip, calling cb(epoch, index of the IMU sample) after every sample. As a
+/// trip file is run (merge_trip): the time offset looked for ahead first, each fix handed over at the time it
+/// describes.
 template <class F>
 NavSummary run(const sim::SimOutput& s, const FilterConfig& cfg, F&& cb) {
   Navigator nav(cfg);
+  seed_time_offset_ahead(nav, s.imu, s.gnss);
   std::size_t g = 0;
   for (std::size_t k = 0; k < s.imu.samples.size(); ++k) {
     const ImuSample& x = s.imu.samples[k];
-    while (g < s.gnss.fixes.size() && s.gnss.fixes[g].time <= x.time) nav.push_gnss(s.gnss.fixes[g++]);
+    const double d = std::max(0.0, nav.time_offset());
+    while (g < s.gnss.fixes.size() && s.gnss.fixes[g].time - d <= x.time) nav.push_gnss(s.gnss.fixes[g++]);
     nav.push_imu(x);
     cb(nav.current(), k);
   }

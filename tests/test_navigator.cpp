@@ -299,9 +299,11 @@ TEST(RowDelay, RunFilterRowsEqualTheNavigatorsWithoutEvents) {
     std::vector<NavEpoch> pushed;
     Navigator nav(cfg);
     nav.on_epoch([&](const NavEpoch& e) { pushed.push_back(e); });
+    seed_time_offset_ahead(nav, s.imu, s.gnss);  // the offset looked for ahead and the fixes handed over on time, as merge_trip
     std::size_t g = 0;
     for (const ImuSample& x : s.imu.samples) {
-      while (g < s.gnss.fixes.size() && s.gnss.fixes[g].time <= x.time) nav.push_gnss(s.gnss.fixes[g++]);
+      const double d = std::max(0.0, nav.time_offset());
+      while (g < s.gnss.fixes.size() && s.gnss.fixes[g].time - d <= x.time) nav.push_gnss(s.gnss.fixes[g++]);
       nav.push_imu(x);
     }
     const RunResult r = run_filter(s.imu, s.gnss, cfg);

@@ -62,6 +62,12 @@ struct FilterConfig {
   // 0.05 s on simulated drives, and on the RTK drive it reads 0.10-0.16 s (SD 0.01-0.05 s: optimistic), the lag of
   // the RTK course against positions on time; applied there it cost 1.2 m RMS against the RTK positions (0.15 m).
   double gnss_time_offset_min_change = 0.25;  // s
+  // How far ahead of the filter merge_trip looks for the offset before the filter starts (IMU samples held in
+  // memory until the estimate is ready or this much of the trip is read: 5 min at 400 Hz is 6 MB), so that the
+  // fixes are on time from the first one: late fixes before the offset is known poisoned the bank and the heading
+  // on simulated drives (fixes 2 s late: the heading lost in the first turn, even with the offset exact but applied
+  // to the current epoch). 0: no look-ahead (the online estimate alone).
+  double gnss_time_offset_lookahead = 300.0;  // s
 
   // --- pseudo-observations (aligned filter only) ---
   double pseudo_rate_hz = 20.0;         // applied at most this often

@@ -26,6 +26,7 @@
 
 #include "phonenav/config.hpp"
 #include "phonenav/filter.hpp"
+#include "phonenav/time_offset.hpp"
 #include "phonenav/types.hpp"
 #include "phonenav/vehicle_dynamics.hpp"
 
@@ -123,6 +124,8 @@ struct NavSummary {
   double time_offset = 0.0, time_offset_estimate = kNaN, time_offset_sd = kNaN;
   bool time_offset_estimated = false;
   long time_offset_pairs = 0;
+  // The offset found by the look-ahead before the filter started (merge_trip) and its SD; NaN: none.
+  double time_offset_seed = kNaN, time_offset_seed_sd = kNaN;
   // The phone's lever arm from the NHC point (b frame, m) at the end, and the SD of its estimated forward component
   // (0 when not estimated: the configured value).
   Vec3 lever_arm_b = Vec3::Zero();
@@ -158,6 +161,12 @@ class Navigator {
 
   const NavEpoch& current() const;
   bool initialized() const;
+  /// The GNSS time offset in use (s; > 0: a fix stamped t describes the car at t - offset). merge_trip hands a
+  /// fix to the navigator once the IMU reaches the time it describes, so that it is applied on time.
+  double time_offset() const;
+  /// Starts with the offset `est` (SD `sd`, s) found ahead of the filter; before the first IMU sample. Taken as
+  /// the online estimate would be (3 SD and gnss.time_offset_min_change_s from the configured value).
+  void seed_time_offset(double est, double sd);
   /// While a handling event is under way: its estimated onset (NavEpoch::handling_onset), NaN otherwise. Cheap:
   /// no derived outputs (run_filter_stream polls it after every sample).
   double handling_onset() const;
@@ -184,6 +193,10 @@ class Navigator {
  private:
   std::unique_ptr<Impl> impl_;
 };
+
+/// The GNSS time-offset estimator's options the navigator uses (its range, speeds, pairs), for an estimate made
+/// outside it (merge_trip's look-ahead) to be the same.
+TimeOffsetOptions time_offset_options(const FilterConfig& c);
 
 /// An epoch's derived outputs from a nominal state, its covariance (error state of the layout, N = 18 aligned or
 /// 15 standard) and the epoch's raw IMU sample: x, imu, Euler angles, SDs, the eq. 17 vehicle-attitude covariance

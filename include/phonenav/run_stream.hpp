@@ -16,10 +16,12 @@
 #include <cmath>
 #include <cstddef>
 #include <functional>
+#include <limits>
 #include <vector>
 
 #include "phonenav/row_schedule.hpp"
 #include "phonenav/run.hpp"
+#include "phonenav/time_offset.hpp"
 
 namespace phonenav {
 
@@ -92,20 +94,84 @@ class RowDelay {
   std::size_t head_ = 0, size_ = 0;
 };
 
+/// The GNSS time offset found ahead of the filter: the IMU samples of the trip's first cfg.gnss_time_offset_lookahead
+/// seconds (read from `imu` into `ahead`, which the merge then replays) and the fixes up to them go through the
+/// offset estimator (time_offset.hpp, with the navigator's options) until it is ready. The fixes the filter would
+/// not see (the withheld outage) are not used. Returns whether an estimate was found (est, sd).
+template <class ImuSource>
+bool look_ahead_time_offset(ImuSource& imu, const GnssSeries& gnss, const RunOptions& opt, const FilterConfig& cfg,
+                            std::vector<ImuSample>& ahead, double& est, double& sd) {
+  if (!cfg.gnss_estimate_time_offset || !cfg.use_gnss_course || !(cfg.gnss_time_offset_lookahead > 0.0)) return false;
+  const bool outage = opt.outage_end > opt.outage_start;
+  const auto used = [&](const GnssFix& f) {
+    return f.has_speed() && f.has_course() && !(outage && f.time >= opt.outage_start && f.time < opt.outage_end);
+  };
+  if (std::none_of(gnss.fixes.begin(), gnss.fixes.end(), used)) return false;
+  TimeOffsetEstimator toff(time_offset_options(cfg));
+  std::size_t g = 0;
+  double last = -std::numeric_limits<double>::infinity();
+  ImuSample s;
+  while (imu.next(s)) {
+    ahead.push_back(s);
+    if (!(s.time > last) || !s.f_is_s.allFinite() || !s.omega_is_s.allFinite()) continue;
+    last = s.time;
+    for (; g < gnss.fixes.size() && gnss.fixes[g].time <= s.time; ++g)
+      if (used(gnss.fixes[g])) toff.add_fix(gnss.fixes[g]);
+    toff.add_imu(s);
+    if (toff.ready() || s.time - ahead.front().time >= cfg.gnss_time_offset_lookahead) break;
+  }
+  if (!toff.ready()) return false;
+  est = toff.estimate();
+  sd = toff.sd();
+  return true;
+}
+
+/// An in-memory IMU series as a source for merge_trip / run_filter_stream (one loop serves files and memory).
+struct SeriesSource {
+  const std::vector<ImuSample>& v;
+  std::size_t i = 0;
+  bool next(ImuSample& s) {
+    if (i >= v.size()) return false;
+    s = v[i++];
+    return true;
+  }
+  std::size_t size_hint() const { return v.size(); }
+};
+
+/// For a caller driving a Navigator itself over a trip in memory: the look-ahead merge_trip does before the first
+/// sample (then hand each fix over once the IMU reaches its time minus max(0, nav.time_offset()), as merge_trip).
+inline void seed_time_offset_ahead(Navigator& nav, const ImuSeries& imu, const GnssSeries& gnss,
+                                   const RunOptions& opt = {}) {
+  SeriesSource src{imu.samples};
+  std::vector<ImuSample> ahead;
+  double est = kNaN, sd = kNaN;
+  if (look_ahead_time_offset(src, gnss, opt, nav.config(), ahead, est, sd)) nav.seed_time_offset(est, sd);
+}
+
 /// The merge loop every run of a trip goes through (run_filter_stream, the smoother's passes, run_trip): the GNSS
 /// fixes up to each IMU sample's time (those inside RunOptions' withheld outage skipped), the speed samples up to
 /// it (RunOptions::speed, if any), then the sample, each seen
 /// by the input checks first (an implausible IMU sample, a glitch rather than motion, is dropped and counted:
 /// input_check.hpp). `before(s)` and `after(s)` run around each Navigator::push_imu.
+///
+/// Late fixes (GNSS time offset d > 0, docs/conventions.md "Time"): a fix stamped t is handed over once the IMU
+/// reaches t - d, the time it describes, with d the navigator's offset in use, so it is applied on time instead of
+/// moved to a later epoch (the file holds the fixes ahead). The offset is looked for ahead of the filter first
+/// (look_ahead_time_offset) and seeds the navigator, so that the bank and the first turns see fixes on time too.
 template <class ImuSource, class Before, class After>
 void merge_trip(ImuSource& imu, const GnssSeries& gnss, const RunOptions& opt, Navigator& nav, InputCheck& check,
                 Before&& before, After&& after) {
   std::size_t g = 0, v = 0;
   const bool outage = opt.outage_end > opt.outage_start;
   const std::size_t nv = opt.speed ? std::min(opt.speed->time.size(), opt.speed->speed.size()) : 0;
+  std::vector<ImuSample> ahead;
+  double est = kNaN, sd = kNaN;
+  if (look_ahead_time_offset(imu, gnss, opt, nav.config(), ahead, est, sd)) nav.seed_time_offset(est, sd);
+  std::size_t k = 0;
   ImuSample s;
-  while (imu.next(s)) {
-    while (g < gnss.fixes.size() && gnss.fixes[g].time <= s.time) {
+  while (k < ahead.size() ? (s = ahead[k++], true) : imu.next(s)) {
+    const double d = std::max(0.0, nav.time_offset());
+    while (g < gnss.fixes.size() && gnss.fixes[g].time - d <= s.time) {
       const GnssFix& f = gnss.fixes[g++];
       if (outage && f.time >= opt.outage_start && f.time < opt.outage_end) continue;
       check.add_gnss(f);
