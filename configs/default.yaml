@@ -45,6 +45,7 @@ pseudo:
   gate_prob: 0  # chi-square gate for pseudo-observations (0 = none)
   min_speed_mps: 1  # NHC skipped below this speed, m/s
   lever_arm_sd_m: 2  # prior 1-sigma of the estimated forward lever arm about lever_arm_x_m, m
+  side_slip_sd_deg_per_g: 5  # prior 1-sigma (about zero) of the rear axle's side-slip angle per g of lateral acceleration, estimated with the lever arm, deg/g
 speed_aid:
   enabled: true  # vehicle speed updates (wheel/CAN/OBD-II) when a speed input is given (run --speed, comma2k19's CAN)
   estimate_scale: true  # estimate the wheel-radius (scale) error from the GNSS speeds, scale_sd its prior

@@ -58,6 +58,7 @@ const std::vector<Key>& keys() {
       {"gate_prob", &FilterConfig::pseudo_gate_prob, 1.0, "chi-square gate for pseudo-observations (0 = none)", "pseudo"},
       {"min_speed_mps", &FilterConfig::pseudo_min_speed, 1.0, "NHC skipped below this speed, m/s", "pseudo"},
       {"lever_arm_sd_m", &FilterConfig::lever_arm_sd0, 1.0, "prior 1-sigma of the estimated forward lever arm about lever_arm_x_m, m", "pseudo"},
+      {"side_slip_sd_deg_per_g", &FilterConfig::side_slip_sd0, kDeg / 9.80665, "prior 1-sigma (about zero) of the rear axle's side-slip angle per g of lateral acceleration, estimated with the lever arm, deg/g", "pseudo"},
       {"sd_mps", &FilterConfig::speed_sd, 1.0, "white noise 1-sigma of one speed sample, m/s", "speed_aid"},
       {"scale_sd", &FilterConfig::speed_scale_sd, 1.0, "relative 1-sigma of the wheel radius (scale error of the speed; 0.01 = 1 %)", "speed_aid"},
       {"rate_hz", &FilterConfig::speed_rate_hz, 1.0, "speed updates applied at most this often (the newest sample), Hz", "speed_aid"},

@@ -180,6 +180,8 @@ nlohmann::json summary_json(const NavSummary& s, const NavEpoch& last, const Fil
                       {"scale_sd", num(s.speed_scale_sd)},    {"scale_fixes", s.speed_scale_fixes}};
   j["lever_arm_m"] = {s.lever_arm_b.x(), s.lever_arm_b.y(), s.lever_arm_b.z()};
   j["lever_arm_sd_m"] = {num(s.lever_arm_x_sd), 0.0, 0.0};
+  j["side_slip_deg_per_g"] = s.side_slip * 9.80665 / kDeg;
+  j["side_slip_sd_deg_per_g"] = s.side_slip_sd * 9.80665 / kDeg;
   if (s.initialized) {
     j["final"] = {{"time", last.time},
                   {"status", status_name(last.status)},

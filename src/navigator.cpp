@@ -182,7 +182,7 @@ class Engine {
     SpeedScaleOptions so;
     so.prior_sd = c.speed_scale_sd;
     speed_scale_ = SpeedScaleEstimator(so);
-    lever_var_ = c.lever_arm_sd0 * c.lever_arm_sd0;
+    P_lk_ = Eigen::Vector2d(c.lever_arm_sd0 * c.lever_arm_sd0, c.side_slip_sd0 * c.side_slip_sd0).asDiagonal();
   }
 
   void push_imu(const ImuSample& s) {
@@ -363,7 +363,9 @@ class Engine {
       s.speed_scale_fixes = speed_scale_.used();
     }
     if (best_ >= 0) s.lever_arm_b = hyps_[best_].f.x.l_b;
-    s.lever_arm_x_sd = cfg_.estimate_lever_arm ? std::sqrt(lever_var_) : 0.0;
+    s.lever_arm_x_sd = cfg_.estimate_lever_arm ? std::sqrt(P_lk_(0, 0)) : 0.0;
+    s.side_slip = slip_k_;
+    s.side_slip_sd = cfg_.estimate_lever_arm ? std::sqrt(P_lk_(1, 1)) : 0.0;
     if (bank_running_ && s.bank.final_weights.empty()) s.bank.final_weights = weights_;  // never settled: now's
     return s;
   }
@@ -817,16 +819,17 @@ class Engine {
         // The NHC at the rear axle, the phone l_b ahead of it (models::nhc_lever). While the forward component is
         // estimated (the single filter, not while handled), its uncertainty is added to the noise and the update's
         // residual refines it (update_lever_arm).
-        auto m = models::nhc_lever(f.x, gyro, nhc_sd);
+        auto m = models::nhc_lever_slip(f.x, gyro, slip_k_, nhc_sd);
         const bool est = cfg_.estimate_lever_arm && std::isfinite(record_time);
-        Eigen::Vector2d J_lx = Eigen::Vector2d::Zero();
+        Eigen::Matrix2d J = Eigen::Matrix2d::Zero();  // columns: d h / d l_x, d h / d k
         if (cfg_.estimate_lever_arm) {
-          J_lx = models::nhc_lever_J_lx(f.x, gyro);
-          m.R += lever_var_ * J_lx * J_lx.transpose();
+          J.col(0) = models::nhc_lever_J_lx(f.x, gyro);
+          J.col(1) = models::nhc_slip_J_k(f.x, gyro);
+          m.R += J * P_lk_ * J.transpose();
         }
         if (est) {
           f.flush_predict();
-          update_lever_arm(f, m, J_lx);
+          update_lever_arm(f, m, J);
         }
         if (!stationary_)
           f.apply_two(m, pseudo_gate2_, Model::Nhc, models::zero_roll(f.x, roll_sd), pseudo_gate1_, Model::Roll);
@@ -984,12 +987,13 @@ class Engine {
     while (h.kin.size() > 2 && h.kin[1].t < t - kin_keep_s_) h.kin.pop_front();
   }
 
-  /// The forward lever arm l_x as a decoupled (Schmidt-style) scalar estimate: the NHC residual r with its
-  /// innovation covariance S = H P H^T + R (R including lever_var J J^T) and the column J = d h / d l_x
-  /// (models::nhc_lever_J_lx): K = var J^T S^-1, l_x += K r, var -= K J var. Its correlations with the EKF's
-  /// states are not kept (docs/conventions.md, "Lever arm").
+  /// The forward lever arm l_x and the rear axle's side-slip k as a decoupled (Schmidt-style) two-parameter
+  /// estimate: the NHC residual r with its innovation covariance S = H P H^T + R (R including J P_lk J^T) and the
+  /// columns J = [d h / d l_x, d h / d k] (models::nhc_lever_J_lx, nhc_slip_J_k): K = P_lk J^T S^-1,
+  /// (l_x, k) += K r, P_lk -= K J P_lk. Their correlations with the EKF's states are not kept (docs/conventions.md,
+  /// "Lever arm").
   template <class Lin>
-  void update_lever_arm(Filter<L>& f, const Lin& m, const Eigen::Vector2d& J) {
+  void update_lever_arm(Filter<L>& f, const Lin& m, const Eigen::Matrix2d& J) {
     if (!m.valid || J.squaredNorm() < 1e-8) return;
     constexpr int K = 3 * Lin::kBlocks;
     std::array<int, K> cols{};
@@ -1004,9 +1008,14 @@ class Engine {
     // track would otherwise push the lever arm anywhere (seen: -35 m).
     const double nis = m.r.dot(ldlt.solve(m.r));
     if (nis > 13.8) return;
-    const Eigen::RowVector2d Kl = lever_var_ * ldlt.solve(J).transpose();
-    f.x.l_b.x() = std::clamp(f.x.l_b.x() + Kl.dot(m.r), kLeverMin, kLeverMax);
-    lever_var_ = std::max(lever_var_ - lever_var_ * Kl.dot(J), 1e-6);
+    const Eigen::Matrix2d Kg = P_lk_ * J.transpose() * ldlt.solve(Eigen::Matrix2d::Identity());
+    const Eigen::Vector2d d = Kg * m.r;
+    f.x.l_b.x() = std::clamp(f.x.l_b.x() + d(0), kLeverMin, kLeverMax);
+    slip_k_ = std::clamp(slip_k_ + d(1), -kSlipMax, kSlipMax);
+    P_lk_ -= Kg * J * P_lk_;
+    P_lk_ = 0.5 * (P_lk_ + P_lk_.transpose());
+    P_lk_(0, 0) = std::max(P_lk_(0, 0), 1e-6);
+    P_lk_(1, 1) = std::max(P_lk_(1, 1), 1e-12);
   }
 
   // ---------- stationary vehicle ----------
@@ -1601,7 +1610,9 @@ class Engine {
   double offset_ = 0.0;          // the GNSS time offset in use (s)
   double kin_keep_s_ = 3.5;      // s of propagation history kept (Hypothesis::kin)
   std::vector<Vec3> kin_v0_;     // each hypothesis' velocity before this epoch's propagation
-  double lever_var_ = 4.0;       // m^2: variance of the forward lever arm estimate
+  Eigen::Matrix2d P_lk_ = Eigen::Matrix2d::Identity();  // covariance of (l_x m, k rad per m/s^2), update_lever_arm
+  double slip_k_ = 0.0;                                    // rad per m/s^2: the rear axle's side-slip per a_lat
+  static constexpr double kSlipMax = 20.0 * kDeg / 9.80665;  // a car's is 2-6 deg/g
   static constexpr double kLeverMin = -2.0, kLeverMax = 5.0;
   double seed_sd_ = kNaN;  // s: SD of the offset found ahead (seed_time_offset); NaN: none
   static constexpr double kOffsetPriorSd = 1.0;  // s: the offset's SD before it is estimated  // m: where a phone in a car can be ahead of the axle

@@ -111,6 +111,42 @@ TEST(Jacobians, NhcLeverArm) {
   }
 }
 
+// The NHC with the rear axle's side-slip: every block at the random and hard states with a lever arm and a slip
+// coefficient well above a car's (the slip term's own derivatives then matter), d h / d k, and k = 0 as nhc_lever.
+TEST(Jacobians, NhcLeverArmSideSlip) {
+  std::mt19937_64 rng(101);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (Nominal x : test_states()) {
+    x.l_b = Vec3(2.5 * std::abs(u(rng)), 0.5 * u(rng), -0.5 * std::abs(u(rng)));
+    const double k = 0.05 * u(rng);  // rad per m/s^2 (a car: 0.003-0.011)
+    const Vec3 w_b(0.05 * u(rng), 0.05 * u(rng), deg2rad(30.0) * u(rng));
+    const Vec3 gyro = x.C_b_s.transpose() * w_b + x.b_g + Vec3(1e-3, -2e-3, 1e-3) * u(rng);
+    const auto lin = models::nhc_lever_slip(x, gyro, k, 0.1);
+    auto h = [&](const Nominal& y) { return Eigen::VectorXd(models::nhc_lever_slip_predict(y, gyro, k)); };
+    expect_close(lin.H, numeric(x, lin, h, 1e-6), 1e-6, "nhc_lever_slip");
+    EXPECT_NEAR(lin.r(0), -models::nhc_lever_slip_predict(x, gyro, k)(0), 1e-12);
+    const Eigen::Vector2d Jn =
+        (models::nhc_lever_slip_predict(x, gyro, k + 1e-4) - models::nhc_lever_slip_predict(x, gyro, k - 1e-4)) / 2e-4;
+    expect_close(models::nhc_slip_J_k(x, gyro), Jn, 1e-7, "nhc_slip_J_k");
+    const auto z = models::nhc_lever_slip(x, gyro, 0.0, 0.1);
+    const auto l = models::nhc_lever(x, gyro, 0.1);
+    EXPECT_EQ(z.r, l.r);
+    EXPECT_EQ(Eigen::MatrixXd(z.H), Eigen::MatrixXd(l.H));
+  }
+}
+
+// The slip's size and sign: 4 deg/g (k = 0.0071 rad per m/s^2) at 10 m/s in a 20 deg/s right turn (a_lat 3.5 m/s^2)
+// is a 1.4 deg slip angle, the axle sliding left at 0.25 m/s; the model with that k sees no violation.
+TEST(Models, NhcSideSlipMagnitudeAndSign) {
+  Nominal x = make_state(Mat3::Identity(), Mat3::Identity(), 10.0, 45.0);
+  x.b_g.setZero();
+  const double k = deg2rad(4.0) / 9.80665, w = deg2rad(20.0);
+  x.nav.v_ts_t = Vec3(10.0, -k * 100.0 * w, 0.0);  // the axle's velocity: forward, sliding left
+  const Vec3 gyro(0.0, 0.0, w);
+  EXPECT_NEAR(models::nhc_lever(x, gyro, 0.05).r(0), 0.2487, 1e-3);  // without the slip: 0.25 m/s to explain
+  EXPECT_NEAR(models::nhc_lever_slip(x, gyro, k, 0.05).r(0), 0.0, 1e-3);
+}
+
 // The size of the effect the model exists for: 1.5 m ahead of the axle in a 20 deg/s right turn the phone moves
 // 0.52 m/s to the right while the axle moves straight ahead; zero lever arm is the plain NHC.
 TEST(Models, NhcLeverArmMagnitudeAndZero) {

@@ -89,6 +89,10 @@ struct FilterConfig {
   Vec3 lever_arm_b = Vec3::Zero();
   bool estimate_lever_arm = false;
   double lever_arm_sd0 = 2.0;           // m: prior SD of the forward component about lever_arm_b.x
+  // The rear axle's side-slip (models::nhc_lever_slip: slip angle k * lateral acceleration), estimated with the
+  // forward lever arm (a turn's lateral velocity at the phone is omega_z (l_x - k v_x^2): speed tells them apart).
+  // Unestimated, the slip read as a lever arm 0.5-2.4 m too short on simulated drives. Prior about zero.
+  double side_slip_sd0 = 5.0 * kDeg / 9.80665;  // rad per m/s^2 (YAML pseudo.side_slip_sd_deg_per_g)
 
   // --- vehicle speed aiding (aligned filter; models/vehicle_speed.hpp, docs/formats.md "speed.csv") ---
   // A wheel / CAN / OBD-II speed input (Navigator::push_speed, RunOptions::speed): without one nothing changes.

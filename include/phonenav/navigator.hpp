@@ -130,6 +130,8 @@ struct NavSummary {
   // (0 when not estimated: the configured value).
   Vec3 lever_arm_b = Vec3::Zero();
   double lever_arm_x_sd = 0.0;
+  // The rear axle's side-slip per lateral acceleration (rad per m/s^2) and its SD (0 when not estimated).
+  double side_slip = 0.0, side_slip_sd = 0.0;
 };
 
 /// Which epochs reach Navigator::on_epoch's callback. Epochs not selected skip the derived outputs (Euler angles,

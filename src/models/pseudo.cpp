@@ -78,6 +78,42 @@ Linearization<2, 4> nhc_lever(const Nominal& x, const Vec3& gyro_raw_s, double s
   return m;
 }
 
+Eigen::Vector2d nhc_lever_slip_predict(const Nominal& x, const Vec3& gyro_raw_s, double k) {
+  Vec3 w_it;
+  const Vec3 w_b = x.C_b_s * omega_ts_s(x, gyro_raw_s, w_it);
+  const Vec3 v_b = x.C_b_s * (x.nav.C_t_s.transpose() * x.nav.v_ts_t) - w_b.cross(x.l_b);
+  return {v_b.y() + k * v_b.x() * v_b.x() * w_b.z(), v_b.z()};
+}
+
+Eigen::Vector2d nhc_slip_J_k(const Nominal& x, const Vec3& gyro_raw_s) {
+  Vec3 w_it;
+  const Vec3 w_b = x.C_b_s * omega_ts_s(x, gyro_raw_s, w_it);
+  const Vec3 v_b = x.C_b_s * (x.nav.C_t_s.transpose() * x.nav.v_ts_t) - w_b.cross(x.l_b);
+  return {v_b.x() * v_b.x() * w_b.z(), 0.0};
+}
+
+Linearization<2, 4> nhc_lever_slip(const Nominal& x, const Vec3& gyro_raw_s, double k, double sigma_mps) {
+  Linearization<2, 4> m;
+  m.blocks = {Block::Vel, Block::PsiTs, Block::PsiSb, Block::Bg};
+  Eigen::Matrix<double, 3, 12> J;
+  const Vec3 v_b = reference_velocity_b(x, gyro_raw_s, &J);
+  Vec3 w_it;
+  const Vec3 w_s = omega_ts_s(x, gyro_raw_s, w_it);
+  const Vec3 w_b = x.C_b_s * w_s;
+  // d omega_tb_b = -C^_b_t [omega_it]x dpsi_ts + C^_b_s [omega^_s]x dpsi_sb - C^_b_s dbg (header); its z row.
+  const Mat3 C_b_t = x.C_b_s * x.nav.C_t_s.transpose();
+  Eigen::Matrix<double, 1, 12> dwz = Eigen::Matrix<double, 1, 12>::Zero();
+  dwz.segment<3>(3) = -(C_b_t * skew(w_it)).row(2);
+  dwz.segment<3>(6) = (x.C_b_s * skew(w_s)).row(2);
+  dwz.segment<3>(9) = -x.C_b_s.row(2);
+  const double vx = v_b.x(), wz = w_b.z();
+  m.H = J.bottomRows<2>();
+  m.H.row(0) += k * (2.0 * vx * wz * J.row(0) + vx * vx * dwz);
+  m.r = -Eigen::Vector2d(v_b.y() + k * vx * vx * wz, v_b.z());
+  m.R = Eigen::Matrix2d::Identity() * (sigma_mps * sigma_mps);
+  return m;
+}
+
 double vehicle_roll(const Nominal& x) {
   const Mat3 C = x.C_t_b();
   return std::atan2(C(2, 1), C(2, 2));

@@ -16,6 +16,14 @@
 //     over (dv, dpsi_ts, dpsi_sb, dbg), omega^_s = w~ - b^_g - C^_s_t omega_it. d h / d l_b = -A [omega_tb_b]x; its
 //     column for the forward component, A (0, -omega_z, omega_y)^T, is nhc_lever_J_lx. l_b = 0 gives nhc() exactly
 //     (with zero dbg columns). Units: m/s, rad/s, m.
+//  NHC with the rear axle's side-slip: in a turn the rear tyres slip outwards by the slip angle beta = k a_lat
+//     (k, rad per m/s^2, the cornering compliance; passenger cars 2-6 deg/g), a_lat = v_x omega_z the centripetal
+//     acceleration, so the reference point moves sideways at -beta v_x = -k v_x^2 omega_z (FRD: a right turn,
+//     omega_z > 0, slides it left). The constraint is then h = (v_y + k v_x^2 omega_z, v_z) = 0 with v = v_tp_b;
+//     H row y gains k (2 v_x omega_z d v_x + v_x^2 d omega_z), d v_x the x row of the lever-arm Jacobian and
+//     d omega_z the z row of d omega_tb_b above. At the phone a turn's lateral velocity is omega_z (l_x - k v_x^2):
+//     the lever arm and the slip are told apart by turns taken at different speeds. d h / d k = (v_x^2 omega_z, 0)
+//     (nhc_slip_J_k). k = 0 gives nhc_lever exactly.
 //  Zero roll (eq. 9, 13b): h = roll of C_t_b = atan2(c32, c33) (ZYX), C_t_b = C_t_s C_s_b.
 //     dpsi_tb = dpsi_ts + C^_t_s dpsi_sb (eq. 27 with our sign); left perturbation of row 3 of C_t_b:
 //     d c3^T = [-d2, d1, 0] C^_t_b, so d roll = (c33 d c32 - c32 d c33)/(c32^2 + c33^2).
@@ -42,6 +50,12 @@ Linearization<2, 4> nhc_lever(const Nominal& x, const Vec3& gyro_raw_s, double s
 Eigen::Vector2d nhc_lever_predict(const Nominal& x, const Vec3& gyro_raw_s);
 /// d h / d l_b.x of nhc_lever (the forward lever arm's column).
 Eigen::Vector2d nhc_lever_J_lx(const Nominal& x, const Vec3& gyro_raw_s);
+
+/// NHC at the reference point with the rear axle's side-slip k (rad per m/s^2 of lateral acceleration).
+Linearization<2, 4> nhc_lever_slip(const Nominal& x, const Vec3& gyro_raw_s, double k, double sigma_mps);
+Eigen::Vector2d nhc_lever_slip_predict(const Nominal& x, const Vec3& gyro_raw_s, double k);
+/// d h / d k of nhc_lever_slip (rows y, z).
+Eigen::Vector2d nhc_slip_J_k(const Nominal& x, const Vec3& gyro_raw_s);
 
 Linearization<1, 2> zero_roll(const Nominal& x, double sigma_rad);
 double vehicle_roll(const Nominal& x);
