@@ -424,9 +424,14 @@ TEST(VehicleDynamicsRealData, EquivariantUnderPhoneRotation_RtklibExplorer) {
     EXPECT_GT(corr, 0.98);
     EXPECT_LT(rms, 0.1);
   }
-  const std::vector<Mat3> rots = studies::equivariance_rotations(phonenav::test_support::kEquivarianceRandomRotations,
-                                                                 phonenav::test_support::kEquivarianceRotationSeed);
-  ASSERT_EQ(rots.size(), 32u);
+  const std::vector<Mat3> all = studies::equivariance_rotations(phonenav::test_support::kEquivarianceRandomRotations,
+                                                                phonenav::test_support::kEquivarianceRotationSeed);
+  ASSERT_EQ(all.size(), 32u);
+  // PHONENAV_TEST_SCALE < 1 (the sanitizer job): every (32 / n)-th rotation, the identity first, as
+  // test_field_equivariance.cpp's all_rotations (under ASan the 32 took 96 s)
+  const int n = phonenav::test_support::scaled(static_cast<int>(all.size()), 4);
+  std::vector<Mat3> rots;
+  for (int i = 0; i < n; ++i) rots.push_back(all[static_cast<std::size_t>(i) * all.size() / n]);
   studies::EquivarianceOptions eo;
   eo.threads = 2;
   const studies::EquivarianceResult r = studies::run_equivariance(in.imu, in.gnss, cfg, rots, eo);

@@ -221,7 +221,9 @@ class Navigator(_phonenav.Navigator):
         nav.summary()   # dict: summary.json so far
 
     Fixes are queued until the IMU reaches their time (late ones apply at once, up to gnss.max_lag_s old).
-    push_arrays(imu, gnss) pushes whole tables (merged in time order like run()).
+    push_arrays(imu, gnss) pushes whole tables (merged like run(): the GNSS time offset looked for ahead, each fix
+    handed over at the time it describes). A replay of tables that pushes them itself gets run()'s rows by calling
+    look_ahead(imu, gnss) first and pushing fix t once the IMU reaches t - max(0, time_offset).
     """
 
     def __init__(self, config=None, filter="aligned"):
@@ -230,6 +232,12 @@ class Navigator(_phonenav.Navigator):
     def push_arrays(self, imu, gnss=None):
         return super().push_arrays(_columns(imu, IMU_COLUMNS, 7, "imu"),
                                    None if gnss is None else _gnss_columns(gnss))
+
+    def look_ahead(self, imu, gnss=None):
+        """The GNSS time offset looked for over the tables' first minutes, as run() does; before the first push.
+        Returns the offset in use (s)."""
+        return super().look_ahead(_columns(imu, IMU_COLUMNS, 7, "imu"),
+                                  None if gnss is None else _gnss_columns(gnss))
 
 
 # ---- simulator ------------------------------------------------------------------------------------------------

@@ -30,6 +30,7 @@
 #include "phonenav/io/trip_formats.hpp"
 #include "phonenav/nav_output.hpp"
 #include "phonenav/navigator.hpp"
+#include "phonenav/run_stream.hpp"
 #include "phonenav/sim/simulator.hpp"
 #include "phonenav/trip.hpp"
 
@@ -420,8 +421,35 @@ class PyNavigator {
     py::gil_scoped_release nogil;
     nav_.push_speed(t, speed_mps);
   }
-  /// Pushes whole arrays in time order (IMU and GNSS merged as run() does); returns the number of IMU samples.
+  /// Pushes whole arrays in time order, merged as run() does (the GNSS time offset looked for ahead when nothing
+  /// was pushed yet, each fix handed over at the time it describes); returns the number of IMU samples.
   std::size_t push_arrays(const py::list& imu_cols, const py::object& gnss_cols) {
+    ImuSeries imu;
+    GnssSeries gnss;
+    tables(imu_cols, gnss_cols, imu, gnss);
+    py::gil_scoped_release nogil;
+    seed_time_offset_ahead(nav_, imu, gnss);
+    std::size_t g = 0;
+    for (const ImuSample& s : imu.samples) {
+      const double d = std::max(0.0, nav_.time_offset());
+      while (g < gnss.fixes.size() && gnss.fixes[g].time - d <= s.time) nav_.push_gnss(gnss.fixes[g++]);
+      nav_.push_imu(s);
+    }
+    while (g < gnss.fixes.size()) nav_.push_gnss(gnss.fixes[g++]);
+    return imu.samples.size();
+  }
+  /// The GNSS time offset looked for over the tables' first minutes, as run() does (before the first push; a
+  /// replay that then pushes fix t once the IMU reaches t - time_offset gets run()'s rows). Returns the offset in use.
+  double look_ahead(const py::list& imu_cols, const py::object& gnss_cols) {
+    ImuSeries imu;
+    GnssSeries gnss;
+    tables(imu_cols, gnss_cols, imu, gnss);
+    py::gil_scoped_release nogil;
+    seed_time_offset_ahead(nav_, imu, gnss);
+    return nav_.time_offset();
+  }
+  double time_offset() const { return nav_.time_offset(); }
+  static void tables(const py::list& imu_cols, const py::object& gnss_cols, ImuSeries& imu, GnssSeries& gnss) {
     const Columns ic(imu_cols, "imu");
     if (ic.arrays.size() != 7) throw py::value_error("imu: expected 7 columns");
     std::unique_ptr<Columns> gc;
@@ -432,15 +460,8 @@ class PyNavigator {
     const auto iv = ic.views();
     const auto gv = gc ? gc->views() : std::vector<Columns::View>{};
     py::gil_scoped_release nogil;
-    const ImuSeries imu = imu_from(iv, ic.rows, "imu");
-    const GnssSeries gnss = gc ? gnss_from(gv, gc->rows, "gnss") : GnssSeries{};
-    std::size_t g = 0;
-    for (const ImuSample& s : imu.samples) {
-      while (g < gnss.fixes.size() && gnss.fixes[g].time <= s.time) nav_.push_gnss(gnss.fixes[g++]);
-      nav_.push_imu(s);
-    }
-    while (g < gnss.fixes.size()) nav_.push_gnss(gnss.fixes[g++]);
-    return imu.samples.size();
+    imu = imu_from(iv, ic.rows, "imu");
+    if (gc) gnss = gnss_from(gv, gc->rows, "gnss");
   }
   py::dict current() const {
     const NavEpoch& e = nav_.current();
@@ -785,6 +806,8 @@ PYBIND11_MODULE(_phonenav, m) {
            py::arg("speed_acc") = kNaN, py::arg("course_acc_deg") = kNaN)
       .def("push_speed", &PyNavigator::push_speed, py::arg("t"), py::arg("speed_mps"))
       .def("push_arrays", &PyNavigator::push_arrays, py::arg("imu"), py::arg("gnss") = py::none())
+      .def("look_ahead", &PyNavigator::look_ahead, py::arg("imu"), py::arg("gnss") = py::none())
+      .def_property_readonly("time_offset", &PyNavigator::time_offset)
       .def("current", &PyNavigator::current)
       .def("summary", &PyNavigator::summary)
       .def("covariance", &PyNavigator::covariance)

@@ -15,10 +15,12 @@ def test_push_equals_run(sim_trip):
     assert nav.filter == "aligned" and nav.state_dim == 18
     P0 = nav.covariance()  # nothing initialized yet: NaN, not uninitialized memory
     assert P0.shape == (18, 18) and np.isnan(P0).all()
+    nav.look_ahead(sim_trip["imu"], sim_trip["gnss"])  # as run(): the offset looked for ahead, fixes on time
     g = 0
     rows = []
     for k in range(len(imu)):
-        while g < len(gnss) and gnss[g, 0] <= imu[k, 0]:
+        d = max(0.0, nav.time_offset)  # the offset in use (it may change once estimated online)
+        while g < len(gnss) and gnss[g, 0] - d <= imu[k, 0]:
             nav.push_gnss(*gnss[g])
             g += 1
         nav.push_imu(imu[k, 0], imu[k, 1:4], imu[k, 4:7])
