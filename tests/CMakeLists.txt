@@ -11,6 +11,10 @@ get_filename_component(PHONENAV_DEFAULT_DATA "${CMAKE_SOURCE_DIR}/../shared/data
 set(PHONENAV_SLOW_TESTS test_filter_accuracy test_long_drive test_studies test_fast_vs_dense test_handling
     test_vehicle_dynamics test_events test_smoother test_field_equivariance)
 
+# The navigator's units (src/nav/, private headers): their tests include them from src/.
+set(PHONENAV_NAV_UNIT_TESTS test_initializer test_yaw_bank test_stationary_detector test_handling_detector
+    test_gnss_policy)
+
 # One executable per tests/test_*.cpp, so a test file stays independent of the others.
 file(GLOB PHONENAV_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
 foreach(src ${PHONENAV_TEST_SOURCES})
@@ -18,6 +22,9 @@ foreach(src ${PHONENAV_TEST_SOURCES})
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE phonenav::phonenav GTest::gtest GTest::gtest_main)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  if(name IN_LIST PHONENAV_NAV_UNIT_TESTS)
+    target_include_directories(${name} PRIVATE ${CMAKE_SOURCE_DIR}/src)
+  endif()
   target_compile_options(${name} PRIVATE ${PHONENAV_WARNINGS})
   target_compile_definitions(${name} PRIVATE
     PHONENAV_DEFAULT_DATA="${PHONENAV_DEFAULT_DATA}"
