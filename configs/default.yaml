@@ -25,7 +25,7 @@ gnss:
   accuracy_scale: 1  # factor on the accuracy columns of gnss.csv
   pos_corr_time_s: 0  # correlation time of the position errors (0: white); per update sd^2*max(1, 2 tau/dt), gated with sd^2, s
   gate_prob: 0.9999  # chi-square gate probability for GNSS updates (0 = no gate)
-  reaccept_after: 5  # after this many consecutive gated-out position fixes the next is applied, the position covariance widened to its residual (0 = never)
+  reaccept_after: 5  # after this many consecutive gated-out position fixes (or speeds) the next is applied, the position (velocity) covariance widened to its residual (0 = never)
   max_lag_s: 0.5  # late fixes older than this vs the last IMU sample are dropped, s
   time_offset_s: 0  # GNSS time offset (a fix stamped t describes the phone at t - offset; > 0: late): the value used until it is estimated, or always with estimate_time_offset false, s
   time_offset_min_s: -1  # lower bound of the estimated GNSS time offset, s

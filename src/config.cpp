@@ -43,7 +43,7 @@ const std::vector<Key>& keys() {
       {"accuracy_scale", &FilterConfig::gnss_acc_scale, 1.0, "factor on the accuracy columns of gnss.csv", "gnss"},
       {"pos_corr_time_s", &FilterConfig::gnss_pos_corr_time, 1.0, "correlation time of the position errors (0: white); per update sd^2*max(1, 2 tau/dt), gated with sd^2, s", "gnss"},
       {"gate_prob", &FilterConfig::gnss_gate_prob, 1.0, "chi-square gate probability for GNSS updates (0 = no gate)", "gnss"},
-      {"reaccept_after", &FilterConfig::gnss_reaccept_after, 1.0, "after this many consecutive gated-out position fixes the next is applied, the position covariance widened to its residual (0 = never)", "gnss"},
+      {"reaccept_after", &FilterConfig::gnss_reaccept_after, 1.0, "after this many consecutive gated-out position fixes (or speeds) the next is applied, the position (velocity) covariance widened to its residual (0 = never)", "gnss"},
       {"max_lag_s", &FilterConfig::gnss_max_lag, 1.0, "late fixes older than this vs the last IMU sample are dropped, s", "gnss"},
       {"time_offset_s", &FilterConfig::gnss_time_offset, 1.0, "GNSS time offset (a fix stamped t describes the phone at t - offset; > 0: late): the value used until it is estimated, or always with estimate_time_offset false, s", "gnss"},
       {"time_offset_min_s", &FilterConfig::gnss_time_offset_min, 1.0, "lower bound of the estimated GNSS time offset, s", "gnss"},

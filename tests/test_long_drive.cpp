@@ -69,10 +69,26 @@ TEST(LongDrive, TenHoursCovarianceStaysPositiveDefinite) {
   const std::size_t every = static_cast<std::size_t>(180.0 * 20.0);  // 3 minutes
   int checks = 0;
   double min_eig_seen = 1e300, min_ratio_seen = 1e300;
+  // The track all through the drive, not only at its end: once every speed was gated out after a handling event
+  // and the filter ran 150 km off for hours before it happened to recover by the end.
+  double worst_h = 0.0, worst_h_t = kNaN;
+  std::size_t ti = 0;
+  int scored = 0;
   for (std::size_t k = 0; k < s.imu.samples.size(); ++k) {
     const ImuSample& x = s.imu.samples[k];
     while (g < fixes.size() && fixes[g].time <= x.time) nav.push_gnss(fixes[g++]);
     nav.push_imu(x);
+    if (k % every == 0 && nav.initialized()) {  // on whole seconds, where the truth has a sample
+      while (ti + 1 < s.truth.size() && s.truth[ti + 1].time <= x.time + 1e-9) ++ti;
+      const TruthSample& tr = s.truth[ti];
+      const NavEpoch& ec = nav.current();
+      if (std::abs(tr.time - x.time) < 0.1 && ec.status == NavStatus::Nav) {
+        const double h =
+            earth::ned_offset({tr.lat, tr.lon, tr.alt}, {ec.x.nav.lat, ec.x.nav.lon, ec.x.nav.h}).head<2>().norm();
+        if (!(h <= worst_h)) worst_h = h, worst_h_t = x.time;
+        ++scored;
+      }
+    }
     if (k % every != every - 1 || !nav.initialized()) continue;
     const std::vector<double> c = nav.covariance();
     const int n = nav.state_dim();
@@ -103,9 +119,12 @@ TEST(LongDrive, TenHoursCovarianceStaysPositiveDefinite) {
   const TruthSample& t = s.truth.back();
   const Vec3 dpos = earth::ned_offset({t.lat, t.lon, t.alt}, {e.x.nav.lat, e.x.nav.lon, e.x.nav.h});
   EXPECT_LT(dpos.head<2>().norm(), 15.0);
+  EXPECT_GE(scored, checks / 2);
+  EXPECT_LT(worst_h, 50.0) << "at t = " << worst_h_t;
   const Mat3 mount_end = dcm_from_euler(t.mount_roll, t.mount_pitch, t.mount_yaw);  // after the last handling event
   EXPECT_LT(rad2deg(rotation_angle_between(e.x.C_b_s, mount_end)), 3.0);
   EXPECT_GE(sum.handling_events, static_cast<long>(s.handling.size()));
+  std::printf("  worst horizontal error at %d checks with status nav: %.1f m at %.0f s\n", scored, worst_h, worst_h_t);
   std::printf("  %d checks; min eigenvalue of P %.3e, of the correlation matrix %.3e; final horizontal error %.2f m, "
               "mount error %.3f deg; %zu handling events simulated, %ld detected; %ld stationary epochs\n",
               checks, min_eig_seen, min_ratio_seen, dpos.head<2>().norm(),

@@ -297,8 +297,22 @@ class GnssPolicy {
       }
     }
     // At a standstill the measured speed is the norm of noise (biased, direction random): zero velocity instead.
-    if (opt_.use_speed && fx.has_speed() && !stationary)
-      f.apply(models::gnss_speed(f.x, speed, ss_c), gate1_, Model::Speed);
+    if (opt_.use_speed && fx.has_speed() && !stationary) {
+      auto ms = models::gnss_speed(f.x, speed, ss_c);
+      ModelCounter& cs = f.counters[static_cast<int>(Model::Speed)];
+      if (opt_.reaccept_after > 0 && cs.rejected_run >= opt_.reaccept_after && ms.valid) {
+        // No lock-out of the speed either, as of the position: the horizontal velocity covariance widened by the
+        // residual, this speed applied ungated. Seen on a 10-hour simulated drive: after a handling event every
+        // speed was gated out for minutes while the estimate ran to 264 m/s with the car at a standstill, the
+        // mount was re-estimated from that velocity 100 deg off, and the position was lost by 150 km for hours.
+        // The speed does not depend on the yaw: a wrong hypothesis of the bank is not helped by it.
+        f.flush_predict();
+        f.inflate_diagonal_sq(L::V, Vec3(ms.r(0), ms.r(0), 0.0));
+        if (f.apply(ms, 0.0, Model::Speed).applied) ++cs.reaccepted;
+      } else {
+        f.apply(ms, gate1_, Model::Speed);
+      }
+    }
     if (opt_.use_course && fx.has_course() && fx.has_speed() && fx.speed >= opt_.course_min_speed) {
       const double sc = opt_.noise.course(fx);
       auto mc = models::gnss_course(f.x, course, speed, ss, sc, opt_.course_min_speed);
