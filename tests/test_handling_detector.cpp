@@ -154,13 +154,13 @@ TEST(HandlingDetector, TheCarsOwnTurnsDoNotTrigger) {
   EXPECT_EQ(b.det.events(), 0);
 }
 
-// A loose phone rattling in its holder is not a handled phone: it oscillates about a fixed attitude. At speed
-// (the forward and relative-yaw tests, which measure the phone against the car) rattles of 1 deg at 12 Hz (75
-// deg/s peak rate) and a wobble of 2 deg at 2 Hz (25 deg/s peak) about both horizontal phone axes raise nothing.
-// Below handling.forward_speed_mps the IMU's own rate tests run instead, and there these same oscillations do fire
-// (`rotation` for the rattle, `yaw_accel` for the wobble of this steeply pitched phone: docs/handling.md, "Known
-// limits"); that is not asserted here.
-TEST(HandlingDetector, AVibratingPhoneAtSpeedIsNotHandled) {
+// A loose phone rattling in its holder is not a handled phone: it oscillates about a fixed attitude. A rattle of
+// 1 deg at 12 Hz about both horizontal phone axes (75 deg/s peak rate) raises nothing, slow (the IMU's own rate
+// tests run, each once its averaging window is full: before, a partial window fired `rotation` on the first sample)
+// or at speed (the forward and relative-yaw tests measure the phone against the car). A wobble of 2 deg at 2 Hz
+// (25 deg/s peak) raises nothing at speed; in a slow car it fires `yaw_accel` for this steeply pitched phone (the
+// wobble's axis nearly vertical): docs/handling.md, "Known limits", not asserted here.
+TEST(HandlingDetector, AVibratingPhoneIsNotHandled) {
   for (const auto& [amp_deg, hz] : {std::pair{1.0, 12.0}, std::pair{2.0, 2.0}}) {
     SCOPED_TRACE(std::to_string(amp_deg) + " deg at " + std::to_string(hz) + " Hz");
     Bench b;
@@ -169,8 +169,12 @@ TEST(HandlingDetector, AVibratingPhoneAtSpeedIsNotHandled) {
     d.phone_rate = [=](double t) {
       return Vec3(w0 * std::cos(2.0 * M_PI * hz * t), w0 * std::cos(2.0 * M_PI * 1.3 * hz * t + 0.7), 0.0);
     };
+    if (hz > 5.0) {
+      d.speed = [](double) { return 2.0; };
+      for (const std::string& f : b.run(d, 30.0)) ADD_FAILURE() << "slow: " << f;
+    }
     d.speed = [](double) { return 15.0; };
-    for (const std::string& f : b.run(d, 60.0)) ADD_FAILURE() << "fired: " << f;
+    for (const std::string& f : b.run(d, 60.0)) ADD_FAILURE() << "at speed: " << f;
     EXPECT_EQ(b.det.events(), 0);
   }
 }

@@ -135,6 +135,7 @@ class HandlingDetector {
     const Vec3 w_t = fb.x.nav.C_t_s * (s.omega_is_s - fb.x.b_g);
     const Vec3 f_t = fb.x.nav.C_t_s * (s.f_is_s - fb.x.b_a);
     rel_yaw_.add_rate(s.time, w_t.z(), dt);
+    if (!std::isfinite(det_first_t_)) det_first_t_ = s.time;
     det_.push_back({s.time, w_t, f_t});
     const double T = opt_.smooth_s;
     // Running sums over the last T (w1, f1; n1 samples) and the T before it (w0; n0): O(1) per epoch. The
@@ -171,6 +172,7 @@ class HandlingDetector {
     // The horizontal rotation accumulated over 4 smoothing windows: the same angle (rate_h * smooth_s) over a longer
     // time catches a pick-up that starts slowly, while the car's suspension, oscillating about its mean, does not
     // accumulate one.
+    if (tilt_.empty()) tilt_first_t_ = s.time;
     tilt_.push_back({s.time, Eigen::Vector2d(w_t.x() * dt, w_t.y() * dt)});
     tilt_sum_ += tilt_.back().second;
     while (!tilt_.empty() && tilt_.front().first < s.time - 4.0 * T) {
@@ -200,9 +202,13 @@ class HandlingDetector {
     // The IMU's own tests (a car's rates are bounded) only where the car is slow: at speed its own rotation is not
     // bounded tightly enough (the paper's trajectory rolls at 26 deg/s and yaws at 200 deg/s), and there the
     // forward and relative-yaw tests measure the phone's rotation relative to the car directly.
-    const bool slow = fb.x.nav.v_ts_t.norm() < opt_.forward_speed;
+    // Each only once its averaging windows are full (2 smooth_s of samples; the accumulated tilt 4): a partial
+    // window averages a sample or two, and a phone rattling at 12 Hz in a loose holder fired `rotation` on the
+    // first sample after the bank (synthetic; tests/test_handling_detector.cpp).
+    const bool slow = fb.x.nav.v_ts_t.norm() < opt_.forward_speed && s.time - det_first_t_ >= 2.0 * T - 0.5 * dt;
+    const bool tilt_full = s.time - tilt_first_t_ >= 4.0 * T - 0.5 * dt;
     if (slow && rate_h > opt_.rate_h + sw) trig = "rotation";
-    else if (slow && tilt_sum_.norm() > tilt_thr) trig = "rotation", trig_window = 4.0 * T;
+    else if (slow && tilt_full && tilt_sum_.norm() > tilt_thr) trig = "rotation", trig_window = 4.0 * T;
     else if (slow && rate_v > opt_.rate_v + sw) trig = "yaw_rate";
     else if (slow && yaw_acc > opt_.accel_v + swd) trig = "yaw_accel", trig_window = 2.0 * T;
     else if (fwd > opt_.forward) trig = "forward", trig_window = opt_.forward_lag_s;
@@ -430,6 +436,7 @@ class HandlingDetector {
   int det_since_exact_ = 0;
   std::deque<std::pair<double, Eigen::Vector2d>> tilt_;  // (time, horizontal rotation increment) over 4 windows
   Eigen::Vector2d tilt_sum_ = Eigen::Vector2d::Zero();
+  double det_first_t_ = kNaN, tilt_first_t_ = kNaN;  // the first sample of det_ and of tilt_ (windows full)
   RelativeYaw rel_yaw_;  // the phone's rotation about the vertical relative to the car's course
   std::deque<FwdSample> fwd_hist_;  // every 0.1 s (forward_change)
   double fwd_slow_t_ = -std::numeric_limits<double>::infinity();  // the last sample below forward_speed
