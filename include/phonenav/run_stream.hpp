@@ -94,6 +94,11 @@ class RowDelay {
   std::size_t head_ = 0, size_ = 0;
 };
 
+/// A fix inside RunOptions' withheld outage (the filter does not see it).
+inline bool withheld(const RunOptions& opt, const GnssFix& f) {
+  return opt.outage_end > opt.outage_start && f.time >= opt.outage_start && f.time < opt.outage_end;
+}
+
 /// The GNSS time offset found ahead of the filter: the IMU samples of the trip's first cfg.gnss_time_offset_lookahead
 /// seconds (read from `imu` into `ahead`, which the merge then replays) and the fixes up to them go through the
 /// offset estimator (time_offset.hpp, with the navigator's options) until it is ready. The fixes the filter would
@@ -102,10 +107,7 @@ template <class ImuSource>
 bool look_ahead_time_offset(ImuSource& imu, const GnssSeries& gnss, const RunOptions& opt, const FilterConfig& cfg,
                             std::vector<ImuSample>& ahead, double& est, double& sd) {
   if (!cfg.gnss_estimate_time_offset || !cfg.use_gnss_course || !(cfg.gnss_time_offset_lookahead > 0.0)) return false;
-  const bool outage = opt.outage_end > opt.outage_start;
-  const auto used = [&](const GnssFix& f) {
-    return f.has_speed() && f.has_course() && !(outage && f.time >= opt.outage_start && f.time < opt.outage_end);
-  };
+  const auto used = [&](const GnssFix& f) { return f.has_speed() && f.has_course() && !withheld(opt, f); };
   if (std::none_of(gnss.fixes.begin(), gnss.fixes.end(), used)) return false;
   TimeOffsetEstimator toff(time_offset_options(cfg));
   std::size_t g = 0;
@@ -162,7 +164,6 @@ template <class ImuSource, class Before, class After>
 void merge_trip(ImuSource& imu, const GnssSeries& gnss, const RunOptions& opt, Navigator& nav, InputCheck& check,
                 Before&& before, After&& after) {
   std::size_t g = 0, v = 0;
-  const bool outage = opt.outage_end > opt.outage_start;
   const std::size_t nv = opt.speed ? std::min(opt.speed->time.size(), opt.speed->speed.size()) : 0;
   std::vector<ImuSample> ahead;
   double est = kNaN, sd = kNaN;
@@ -173,7 +174,7 @@ void merge_trip(ImuSource& imu, const GnssSeries& gnss, const RunOptions& opt, N
     const double d = std::max(0.0, nav.time_offset());
     while (g < gnss.fixes.size() && gnss.fixes[g].time - d <= s.time) {
       const GnssFix& f = gnss.fixes[g++];
-      if (outage && f.time >= opt.outage_start && f.time < opt.outage_end) continue;
+      if (withheld(opt, f)) continue;
       check.add_gnss(f);
       nav.push_gnss(f);
     }

@@ -142,8 +142,10 @@ class Engine {
   double time_offset() const { return gnss_.offset(); }
   /// The offset found ahead of the filter (GnssPolicy::seed_offset); before any IMU sample.
   void seed_time_offset(double est, double sd) {
-    if (have_last_ || !gnss_.seed_offset(est, sd)) return;
-    sum_.time_offset_seed = std::clamp(est, cfg_.gnss_time_offset_min, cfg_.gnss_time_offset_max);
+    if (have_last_) return;
+    const double seed = gnss_.seed_offset(est, sd);
+    if (!std::isfinite(seed)) return;
+    sum_.time_offset_seed = seed;
     sum_.time_offset_seed_sd = sd;
   }
   double handling_onset() const { return hd_.handling() ? hd_.onset() : kNaN; }  // aligned filter only

@@ -141,14 +141,14 @@ class GnssPolicy {
 
   /// The offset found ahead of the filter (merge_trip's look-ahead over the trip's first minutes), before the first
   /// fix: used from the first fix by the rule update_offset applies to the online estimate, its SD the consider
-  /// terms' until the online estimate is ready. False when not taken (invalid).
-  bool seed_offset(double est, double sd) {
-    if (!std::isfinite(est) || !(sd > 0.0)) return false;
+  /// terms' until the online estimate is ready. Returns the estimate clamped to the range, NaN when not taken
+  /// (invalid).
+  double seed_offset(double est, double sd) {
+    if (!std::isfinite(est) || !(sd > 0.0)) return kNaN;
     est = std::clamp(est, opt_.time_offset_min, opt_.time_offset_max);
-    const double change = std::abs(est - opt_.time_offset);
     seed_sd_ = sd;
-    if (change > 3.0 * sd && change > opt_.time_offset_min_change) offset_ = est;
-    return true;
+    if (significant(est, sd)) offset_ = est;
+    return est;
   }
 
   const GnssOptions& options() const { return opt_; }
@@ -347,11 +347,9 @@ class GnssPolicy {
     if (!toff_.ready()) return;
     const double est = std::clamp(toff_.estimate(), opt_.time_offset_min, opt_.time_offset_max);
     const double sd = toff_.sd();
-    const double change = std::abs(est - opt_.time_offset);
     const bool applied = offset_ != opt_.time_offset;
-    const bool significant = change > 3.0 * sd && change > opt_.time_offset_min_change;
-    const bool keep = applied && change > 0.5 * opt_.time_offset_min_change;
-    const double target = significant || keep ? est : opt_.time_offset;
+    const bool keep = applied && std::abs(est - opt_.time_offset) > 0.5 * opt_.time_offset_min_change;
+    const double target = significant(est, sd) || keep ? est : opt_.time_offset;
     const double delta = target - offset_;
     const bool revert = applied && target == opt_.time_offset;  // always taken, however small
     if (!revert && !(std::abs(delta) > std::max(0.5 * sd, 0.02))) return;
@@ -418,6 +416,13 @@ class GnssPolicy {
   bool have_sc_prev_ = false;
   double offset_ = 0.0;  // the GNSS time offset in use (s)
   double seed_sd_ = kNaN;  // s: SD of the offset found ahead (seed_offset); NaN: none
+
+  /// An estimate (est, sd) replaces the configured offset when it differs from it by more than 3 SD and
+  /// gnss.time_offset_min_change_s (the look-ahead's seed and the online estimate alike).
+  bool significant(double est, double sd) const {
+    const double change = std::abs(est - opt_.time_offset);
+    return change > 3.0 * sd && change > opt_.time_offset_min_change;
+  }
   double last_fix_speed_ = kNaN, last_fix_speed_time_ = -1e300;
   double last_pos_fix_time_ = kNaN;  // the last fix with a position applied (gnss.pos_corr_time_s)
   std::deque<double> pre_fix_times_;

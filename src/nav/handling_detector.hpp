@@ -206,7 +206,7 @@ class HandlingDetector {
     // window averages a sample or two, and a phone rattling at 12 Hz in a loose holder fired `rotation` on the
     // first sample after the bank (synthetic; tests/test_handling_detector.cpp).
     const bool slow = fb.x.nav.v_ts_t.norm() < opt_.forward_speed && s.time - det_first_t_ >= 2.0 * T - 0.5 * dt;
-    const bool tilt_full = s.time - tilt_first_t_ >= 4.0 * T - 0.5 * dt;
+    const bool tilt_full = s.time - tilt_first_t_ >= 4.0 * T - 0.5 * dt;  // `slow`: the car slow, windows full
     if (slow && rate_h > opt_.rate_h + sw) trig = "rotation";
     else if (slow && tilt_full && tilt_sum_.norm() > tilt_thr) trig = "rotation", trig_window = 4.0 * T;
     else if (slow && rate_v > opt_.rate_v + sw) trig = "yaw_rate";
