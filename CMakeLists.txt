@@ -52,6 +52,27 @@ list(PREPEND PHONENAV_SOURCES ${PHONENAV_HEAVY_SOURCES})
 add_library(phonenav STATIC ${PHONENAV_SOURCES})
 add_library(phonenav::phonenav ALIAS phonenav)
 set_target_properties(phonenav PROPERTIES POSITION_INDEPENDENT_CODE ON)
+# Unity groups: light files that parse the same heavy headers (Eigen, nlohmann/json, navigator.hpp) compiled as one
+# translation unit per group, which parses those headers once (docs/performance.md, "Build and test time"). Only
+# files off the filter's arithmetic: the navigator, the smoother, the models, the mechanization, the simulator and
+# the estimators stay files of their own, so that no inlining across files changes an output's last bits.
+# PHONENAV_UNITY=OFF compiles every file alone (checks that each includes what it uses).
+option(PHONENAV_UNITY "Compile the light files in unity groups (faster build)" ON)
+if(PHONENAV_UNITY)
+  set_target_properties(phonenav PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE GROUP)
+  foreach(group_files IN ITEMS
+          "readers:src/io/formats_comma2k19.cpp,src/io/formats_common.cpp,src/io/formats_generic.cpp,src/io/formats_gnsslogger.cpp,src/io/formats_gsdc.cpp,src/io/formats_nmea.cpp,src/io/formats_rtklib.cpp,src/io/formats_rtklibexplorer.cpp,src/io/formats_sensorlog.cpp,src/io/formats_sensorlogger.cpp"
+          "io:src/io/atomic_file.cpp,src/io/csv.cpp,src/io/csv_stream.cpp,src/io/csv_writer.cpp,src/io/formats_degrade.cpp,src/io/trip_formats.cpp,src/config.cpp"
+          "studies:src/studies/field.cpp,src/studies/frontend.cpp,src/studies/montecarlo.cpp,src/studies/outage.cpp,src/studies/trials.cpp"
+          "outputs:src/nav_output.cpp,src/batch.cpp,src/events.cpp,src/run.cpp,src/trip.cpp,src/input_check.cpp,src/dynamics_check.cpp")
+    string(REPLACE ":" ";" parts "${group_files}")
+    list(GET parts 0 group)
+    list(GET parts 1 files)
+    string(REPLACE "," ";" files "${files}")
+    list(TRANSFORM files PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/)
+    set_source_files_properties(${files} TARGET_DIRECTORY phonenav PROPERTIES UNITY_GROUP ${group})
+  endforeach()
+endif()
 target_include_directories(phonenav PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_include_directories(phonenav SYSTEM PUBLIC ${GEOGRAPHICLIB_INCLUDE})
 if(FAST_FLOAT_INCLUDE)
@@ -74,6 +95,10 @@ if(TARGET CLI11::CLI11)
   target_link_libraries(phonenav_cli PRIVATE CLI11::CLI11)
 endif()
 target_compile_options(phonenav_cli PRIVATE ${PHONENAV_WARNINGS})
+if(PHONENAV_UNITY)
+  # Two groups of the CLI's files (each parses CLI11, studies.hpp and nav_output.hpp once), so both cores share them.
+  set_target_properties(phonenav_cli PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE BATCH UNITY_BUILD_BATCH_SIZE 7)
+endif()
 
 add_executable(example_streaming examples/streaming.cpp)
 target_link_libraries(example_streaming PRIVATE phonenav::phonenav)

@@ -86,7 +86,7 @@ int batch_cmd(const BatchArgs& a) {
   return r.failed == 0 ? kOk : kTripFailed;
 }
 
-Registrar reg("batch", [](CLI::App& app, int* rc) {
+Registrar reg_batch("batch", [](CLI::App& app, int* rc) {
   static BatchArgs args;  // lives as long as the process (no leak for LeakSanitizer)
   auto* a = &args;
   a->read.unset = "each trip's format detected";

@@ -82,7 +82,7 @@ int events_cmd(const EventsArgs& a) {
   return kOk;
 }
 
-Registrar reg("events", [](CLI::App& app, int* rc) {
+Registrar reg_events("events", [](CLI::App& app, int* rc) {
   static EventsArgs args;  // lives as long as the process (no leak for LeakSanitizer)
   auto* a = &args;
   CLI::App* s = app.add_subcommand(

@@ -58,7 +58,7 @@ int fieldstudy_cmd(const FieldArgs& a) {
   return kOk;
 }
 
-Registrar reg("fieldstudy", [](CLI::App& app, int* rc) {
+Registrar reg_fieldstudy("fieldstudy", [](CLI::App& app, int* rc) {
   static FieldArgs args;  // lives as long as the process (no leak for LeakSanitizer)
   auto* a = &args;
   CLI::App* s = app.add_subcommand("fieldstudy", "the real-drive study (Table I on rtklibexplorer and comma2k19)");

@@ -141,7 +141,7 @@ int inspect_cmd(const InspectArgs& a) {
   return kOk;
 }
 
-Registrar reg("inspect", [](CLI::App& app, int* rc) {
+Registrar reg_inspect("inspect", [](CLI::App& app, int* rc) {
   static InspectArgs args;
   auto* a = &args;
   CLI::App* s = app.add_subcommand(

@@ -157,7 +157,7 @@ int montecarlo_cmd(McArgs& a) {
   return kOk;
 }
 
-Registrar reg("montecarlo", [](CLI::App& app, int* rc) {
+Registrar reg_montecarlo("montecarlo", [](CLI::App& app, int* rc) {
   static McArgs args;  // lives as long as the process (no leak for LeakSanitizer)
   auto* a = &args;
   CLI::App* s = app.add_subcommand("montecarlo", "Monte Carlo study (the paper's Fig. 4): N realizations, in parallel");

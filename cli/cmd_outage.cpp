@@ -171,7 +171,7 @@ int outage_cmd(OutArgs& a) {
   return kOk;
 }
 
-Registrar reg("outage", [](CLI::App& app, int* rc) {
+Registrar reg_outage("outage", [](CLI::App& app, int* rc) {
   static OutArgs args;  // lives as long as the process (no leak for LeakSanitizer)
   auto* a = &args;
   CLI::App* s = app.add_subcommand("outage", "GNSS outage study (the paper's Fig. 5): aligned vs standard filter");

@@ -77,7 +77,7 @@ int plot_cmd(const PlotArgs& a, const std::vector<std::string>& rest) {
   return kOutput;
 }
 
-Registrar reg("plot", [](CLI::App& app, int* rc) {
+Registrar reg_plot("plot", [](CLI::App& app, int* rc) {
   static PlotArgs args;  // lives as long as the process (no leak for LeakSanitizer)
   auto* a = &args;
   CLI::App* s = app.add_subcommand(

@@ -100,7 +100,7 @@ int run_cmd(const RunArgs& a) {
   return j["ok"].get<bool>() ? kOk : kTripFailed;
 }
 
-Registrar reg("run", [](CLI::App& app, int* rc) {
+Registrar reg_run("run", [](CLI::App& app, int* rc) {
   static RunArgs args;  // lives as long as the process
   auto* a = &args;
   CLI::App* s = app.add_subcommand("run", "Run the filter on a trip: imu.csv + gnss.csv -> nav.csv");

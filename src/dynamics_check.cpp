@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "phonenav/events.hpp"
+#include "phonenav/json_number.hpp"
 
 namespace phonenav {
 
@@ -44,13 +45,11 @@ SpeedDerivativeStats stats(const std::vector<SpeedDerivativeComparison::Pair>& p
   return s;
 }
 
-nlohmann::json num(double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(nullptr); }
-
 nlohmann::json stats_json(const SpeedDerivativeStats& s) {
   return {{"seconds", s.seconds},
-          {"correlation", num(s.correlation)},
-          {"rms_diff_mps2", num(s.rms_diff)},
-          {"mean_diff_mps2", num(s.mean_diff)}};
+          {"correlation", json_number(s.correlation)},
+          {"rms_diff_mps2", json_number(s.rms_diff)},
+          {"mean_diff_mps2", json_number(s.mean_diff)}};
 }
 
 }  // namespace
@@ -115,7 +114,7 @@ nlohmann::json SpeedDerivativeComparison::to_json() const {
   return {{"method", speed_derivative_method()},
           {"all", stats_json(all)},
           {"trusted", stats_json(trusted)},
-          {"reference_accel_range_mps2", {num(a_ref_min), num(a_ref_max)}}};
+          {"reference_accel_range_mps2", {json_number(a_ref_min), json_number(a_ref_max)}}};
 }
 
 }  // namespace phonenav

@@ -4,6 +4,7 @@
 #include <cstdio>
 
 #include "phonenav/events.hpp"
+#include "phonenav/json_number.hpp"
 
 namespace phonenav {
 
@@ -92,8 +93,7 @@ void NavCsvWriter::write(const NavEpoch& e) {
 void NavCsvWriter::commit() { w_.commit(); }
 
 namespace {
-nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
-nlohmann::json deg3(const Vec3& v) { return {num(rad2deg(v(0))), num(rad2deg(v(1))), num(rad2deg(v(2)))}; }
+nlohmann::json deg3(const Vec3& v) { return {json_number(rad2deg(v(0))), json_number(rad2deg(v(1))), json_number(rad2deg(v(2)))}; }
 }  // namespace
 
 nlohmann::json smoother_json(const SmoothStats& st) {
@@ -124,20 +124,20 @@ nlohmann::json summary_json(const NavSummary& s, const NavEpoch& last, const Fil
   json j;
   j["filter"] = cfg.filter == FilterKind::Aligned ? "aligned" : "standard";
   j["initialized"] = s.initialized;
-  j["init_time"] = num(s.init_time);
+  j["init_time"] = json_number(s.init_time);
   j["level_from_quiet_window"] = s.level_from_quiet_window;
   j["init_from_positions"] = s.init_from_positions;
   if (s.initialized && cfg.filter == FilterKind::Aligned) {
     json m;
-    m["mount_deg"] = {{"roll", num(rad2deg(last.mount.roll))}, {"pitch", num(rad2deg(last.mount.pitch))},
-                      {"yaw", num(rad2deg(last.mount.yaw))}};
-    m["mount_sd_deg"] = {{"roll", num(rad2deg(last.mount_sd(0)))}, {"pitch", num(rad2deg(last.mount_sd(1)))},
-                         {"yaw", num(rad2deg(last.mount_sd(2)))}};
+    m["mount_deg"] = {{"roll", json_number(rad2deg(last.mount.roll))}, {"pitch", json_number(rad2deg(last.mount.pitch))},
+                      {"yaw", json_number(rad2deg(last.mount.yaw))}};
+    m["mount_sd_deg"] = {{"roll", json_number(rad2deg(last.mount_sd(0)))}, {"pitch", json_number(rad2deg(last.mount_sd(1)))},
+                         {"yaw", json_number(rad2deg(last.mount_sd(2)))}};
     json C = json::array();
     for (int r = 0; r < 3; ++r) C.push_back({last.x.C_b_s(r, 0), last.x.C_b_s(r, 1), last.x.C_b_s(r, 2)});
     m["C_s_b"] = C;
     m["C_s_b_note"] = "row-major; v_vehicle = C_s_b * v_phone (the paper-sim meta.json key convention; C_b_s in code)";
-    m["converged_time"] = num(s.mount_converged_time);
+    m["converged_time"] = json_number(s.mount_converged_time);
     m["converged_sd_threshold_deg"] = rad2deg(cfg.mount_converged_sd);
     j["mount"] = m;
   }
@@ -146,10 +146,10 @@ nlohmann::json summary_json(const NavSummary& s, const NavEpoch& last, const Fil
   b["size"] = s.bank.size;
   b["settled"] = s.bank.settled;
   b["winner"] = s.bank.winner;
-  b["winner_initial_phone_yaw_deg"] = num(rad2deg(s.bank.winner_initial_yaw));
-  b["winner_weight"] = num(s.bank.winner_weight);
-  b["start_time"] = num(s.bank.start_time);
-  b["end_time"] = num(s.bank.end_time);
+  b["winner_initial_phone_yaw_deg"] = json_number(rad2deg(s.bank.winner_initial_yaw));
+  b["winner_weight"] = json_number(s.bank.winner_weight);
+  b["start_time"] = json_number(s.bank.start_time);
+  b["end_time"] = json_number(s.bank.end_time);
   b["final_weights"] = s.bank.final_weights;
   j["bank"] = b;
   json c;
@@ -160,26 +160,26 @@ nlohmann::json summary_json(const NavSummary& s, const NavEpoch& last, const Fil
                                             {"rejected", m.rejected},
                                             {"longest_rejected_run", m.longest_rejected_run},
                                             {"reaccepted", m.reaccepted},
-                                            {"mean_nis", m.updates ? num(m.nis_sum / m.updates) : json(nullptr)}};
+                                            {"mean_nis", m.updates ? json_number(m.nis_sum / m.updates) : json(nullptr)}};
   }
   j["updates"] = c;
   j["imu"] = {{"samples", s.imu_samples}, {"nonincreasing_ignored", s.imu_nonincreasing}, {"gaps_bridged", s.imu_gaps},
-              {"first_time", num(s.first_imu_time)}, {"last_time", num(s.last_imu_time)}};
+              {"first_time", json_number(s.first_imu_time)}, {"last_time", json_number(s.last_imu_time)}};
   j["gnss"] = {{"fixes", s.gnss_fixes}, {"late_dropped", s.gnss_late_dropped}, {"held_speed_course", s.gnss_held_speed_course}, {"before_init", s.gnss_before_init},
-               {"first_time", num(s.first_gnss_time)}, {"last_time", num(s.last_gnss_time)},
-               {"time_offset_s", num(s.time_offset)},
-               {"time_offset_sd_s", num(s.time_offset_sd)},
+               {"first_time", json_number(s.first_gnss_time)}, {"last_time", json_number(s.last_gnss_time)},
+               {"time_offset_s", json_number(s.time_offset)},
+               {"time_offset_sd_s", json_number(s.time_offset_sd)},
                {"time_offset_estimated", s.time_offset_estimated},
-               {"time_offset_estimate_s", num(s.time_offset_estimate)},
+               {"time_offset_estimate_s", json_number(s.time_offset_estimate)},
                {"time_offset_pairs", s.time_offset_pairs},
-               {"time_offset_lookahead_s", num(s.time_offset_seed)},
-               {"time_offset_lookahead_sd_s", num(s.time_offset_seed_sd)}};
+               {"time_offset_lookahead_s", json_number(s.time_offset_seed)},
+               {"time_offset_lookahead_sd_s", json_number(s.time_offset_seed_sd)}};
   if (s.speed_samples > 0)
     j["speed_aid"] = {{"samples", s.speed_samples},         {"dropped", s.speed_dropped},
-                      {"enabled", cfg.speed_enabled},         {"scale_estimate", num(s.speed_scale)},
-                      {"scale_sd", num(s.speed_scale_sd)},    {"scale_fixes", s.speed_scale_fixes}};
+                      {"enabled", cfg.speed_enabled},         {"scale_estimate", json_number(s.speed_scale)},
+                      {"scale_sd", json_number(s.speed_scale_sd)},    {"scale_fixes", s.speed_scale_fixes}};
   j["lever_arm_m"] = {s.lever_arm_b.x(), s.lever_arm_b.y(), s.lever_arm_b.z()};
-  j["lever_arm_sd_m"] = {num(s.lever_arm_x_sd), 0.0, 0.0};
+  j["lever_arm_sd_m"] = {json_number(s.lever_arm_x_sd), 0.0, 0.0};
   j["side_slip_deg_per_g"] = s.side_slip * 9.80665 / kDeg;
   j["side_slip_sd_deg_per_g"] = s.side_slip_sd * 9.80665 / kDeg;
   if (s.initialized) {
@@ -209,15 +209,15 @@ nlohmann::json summary_json(const NavSummary& s, const NavEpoch& last, const Fil
   }
   json hd = json::array();
   for (const HandlingRecord& r : s.handling)
-    hd.push_back({{"t_onset", num(r.t_onset)},
-                  {"t_start", num(r.t_start)},
-                  {"t_quiet", num(r.t_quiet)},
-                  {"t_reinit", num(r.t_reinit)},
+    hd.push_back({{"t_onset", json_number(r.t_onset)},
+                  {"t_start", json_number(r.t_start)},
+                  {"t_quiet", json_number(r.t_quiet)},
+                  {"t_reinit", json_number(r.t_reinit)},
                   {"trigger", r.trigger},
                   {"reinit", r.reinit},
                   {"mount_kept", r.mount_kept},
-                  {"mount_change_deg", num(rad2deg(r.mount_change))},
-                  {"relative_rotation_deg", num(rad2deg(r.relative_rotation))}});
+                  {"mount_change_deg", json_number(rad2deg(r.mount_change))},
+                  {"relative_rotation_deg", json_number(rad2deg(r.relative_rotation))}});
   j["handling"] = {{"events", s.handling_events}, {"list", hd},
                    {"note", "the phone handled mid-drive: estimated to begin at t_onset (nav.csv rows from it on "
                             "are handling), detected at t_start, at rest again at t_quiet, mount re-estimated at "
@@ -271,12 +271,12 @@ void add_input_check(nlohmann::json& j, const RunResult& r) {
   for (const auto& p : r.problems) j["problems"].push_back("input: " + p);
   j["ok"] = j["problems"].empty();
   j["imu"]["longest_gap_s"] = r.input.imu_longest_gap_s;
-  j["imu"]["longest_gap_start"] = num(r.input.imu_longest_gap_start);
+  j["imu"]["longest_gap_start"] = json_number(r.input.imu_longest_gap_start);
   j["imu"]["implausible_dropped"] = r.input.imu_implausible_dropped;
-  j["imu"]["acc_norm_mean_mps2"] = num(r.input.acc_norm_mean);
-  j["imu"]["gyro_norm_rms_rad_s"] = num(r.input.gyro_norm_rms);
+  j["imu"]["acc_norm_mean_mps2"] = json_number(r.input.acc_norm_mean);
+  j["imu"]["gyro_norm_rms_rad_s"] = json_number(r.input.gyro_norm_rms);
   j["gnss"]["longest_gap_s"] = r.input.gnss_longest_gap_s;
-  j["gnss"]["longest_gap_start"] = num(r.input.gnss_longest_gap_start);
+  j["gnss"]["longest_gap_start"] = json_number(r.input.gnss_longest_gap_start);
 }
 
 }  // namespace phonenav

@@ -36,6 +36,7 @@
 #include "phonenav/error.hpp"
 #include "phonenav/events.hpp"
 #include "phonenav/io/trip_formats.hpp"
+#include "phonenav/json_number.hpp"
 #include "phonenav/run.hpp"
 #include "phonenav/studies.hpp"
 
@@ -95,8 +96,7 @@ Mat3 rtklibexplorer_author_mount() {
 
 namespace {
 
-json num(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
-json deg(double x) { return num(rad2deg(x)); }
+json deg(double x) { return json_number(rad2deg(x)); }
 json euler_deg(const Euler& e) { return json{deg(e.roll), deg(e.pitch), deg(e.yaw)}; }
 
 bool estimating(NavStatus s) { return s == NavStatus::Aligning || s == NavStatus::Nav || s == NavStatus::Bank; }
@@ -116,16 +116,16 @@ struct EqRecord {
 json EquivarianceResult::to_json() const {
   json j;
   j["base_mount_deg"] = euler_deg(base_mount);
-  j["base_init_s"] = num(base_init_time);
-  j["base_mount_converged_s"] = num(base_mount_converged_time);
-  j["tail_start_s"] = num(tail_start);
+  j["base_init_s"] = json_number(base_init_time);
+  j["base_mount_converged_s"] = json_number(base_mount_converged_time);
+  j["tail_start_s"] = json_number(tail_start);
   j["rotations"] = cases.size();
   j["worst_mount_final_deg"] = deg(worst_mount_final);
   j["worst_mount_rms_deg"] = deg(worst_mount_rms);
   j["worst_vehicle_final_deg"] = deg(worst_vehicle_final);
   j["worst_vehicle_rms_deg"] = deg(worst_vehicle_rms);
-  j["worst_acc_lon_rms_mps2"] = num(worst_acc_lon_rms);
-  j["worst_acc_lat_rms_mps2"] = num(worst_acc_lat_rms);
+  j["worst_acc_lon_rms_mps2"] = json_number(worst_acc_lon_rms);
+  j["worst_acc_lat_rms_mps2"] = json_number(worst_acc_lat_rms);
   j["worst_yaw_rate_rms_deg_s"] = deg(worst_yaw_rate_rms);
   j["worst_yaw_rate_max_deg_s"] = deg(worst_yaw_rate_max);
   j["min_dyn_seconds"] = min_dyn_seconds;
@@ -141,11 +141,11 @@ json EquivarianceResult::to_json() const {
                    {"vehicle_rms_deg", deg(c.vehicle_rms)},
                    {"vehicle_max_deg", deg(c.vehicle_max)},
                    {"tail_epochs", c.tail_epochs},
-                   {"init_s", num(c.init_time)},
-                   {"mount_converged_s", num(c.mount_converged_time)},
+                   {"init_s", json_number(c.init_time)},
+                   {"mount_converged_s", json_number(c.mount_converged_time)},
                    {"mount_deg", euler_deg(c.mount)},
-                   {"acc_lon_rms_mps2", num(c.acc_lon_rms)},
-                   {"acc_lat_rms_mps2", num(c.acc_lat_rms)},
+                   {"acc_lon_rms_mps2", json_number(c.acc_lon_rms)},
+                   {"acc_lat_rms_mps2", json_number(c.acc_lat_rms)},
                    {"yaw_rate_rms_deg_s", deg(c.yaw_rate_rms)},
                    {"yaw_rate_max_deg_s", deg(c.yaw_rate_max)},
                    {"dyn_seconds", c.dyn_seconds},
@@ -347,11 +347,11 @@ json score_case(const Case& c, const FilterConfig& cfg, double min_speed, const 
   j["gnss_fixes"] = c.gnss.fixes.size();
   j["duration_s"] = t_end - t0;
   j["initialized"] = s.initialized;
-  j["init_s"] = num(s.init_time - t0);
-  j["bank_settled_s"] = num(s.bank.settled ? s.bank.end_time - t0 : kNaN);
+  j["init_s"] = json_number(s.init_time - t0);
+  j["bank_settled_s"] = json_number(s.bank.settled ? s.bank.end_time - t0 : kNaN);
   j["mount_converged"] = converged;
-  j["mount_converged_s"] = num(s.mount_converged_time - t0);
-  j["scored_from_s"] = num(t_from - t0);
+  j["mount_converged_s"] = json_number(s.mount_converged_time - t0);
+  j["scored_from_s"] = json_number(t_from - t0);
   j["scored_from"] = converged ? "mount converged (status nav)" : "initialization (mount never converged)";
 
   Rms hpos, vel, hvel, yaw_c, pitch_g, ph_r, ph_p, ph_y, ph_rot;
@@ -380,9 +380,9 @@ json score_case(const Case& c, const FilterConfig& cfg, double min_speed, const 
     }
   }
   j["scored_epochs"] = hpos.n;
-  j["hpos_rmse_m"] = num(hpos.value());
-  j["vel_rmse_mps"] = num(vel.value());
-  j["hvel_rmse_mps"] = num(hvel.value());
+  j["hpos_rmse_m"] = json_number(hpos.value());
+  j["vel_rmse_mps"] = json_number(vel.value());
+  j["hvel_rmse_mps"] = json_number(hvel.value());
   j["vehicle_yaw_vs_course_rmse_deg"] = deg(yaw_c.value());
   j["vehicle_pitch_vs_grade_rmse_deg"] = deg(pitch_g.value());
   j["attitude_vs_velocity_epochs"] = yaw_c.n;
@@ -405,8 +405,8 @@ json score_case(const Case& c, const FilterConfig& cfg, double min_speed, const 
     // The author's convention: C_b_s = (Rz(yaw) Ry(pitch) Rx(roll))^T = [180, 0, 180] + misalignment.
     const Mat3 A = rtklibexplorer_author_mount();
     const Euler g = euler_from_dcm(last_mount.transpose());
-    j["mount_author_convention_deg"] = json{num(wrap_180(rad2deg(g.roll) - 180.0)), deg(g.pitch),
-                                            num(wrap_180(rad2deg(g.yaw) - 180.0))};
+    j["mount_author_convention_deg"] = json{json_number(wrap_180(rad2deg(g.roll) - 180.0)), deg(g.pitch),
+                                            json_number(wrap_180(rad2deg(g.yaw) - 180.0))};
     j["reference_mount"] = "the author's estimate (drive_config.py): [0, -6.79, 5.35] deg on top of [180, 0, 180]";
     j["reference_mount_deg"] = euler_deg(euler_from_dcm(A));
     j["mount_vs_reference_deg"] = deg(rotation_angle_between(last_mount, A));

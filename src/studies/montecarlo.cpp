@@ -27,6 +27,7 @@
 #include "phonenav/config.hpp"
 #include "phonenav/ekf.hpp"
 #include "phonenav/error.hpp"
+#include "phonenav/json_number.hpp"
 #include "phonenav/run.hpp"
 #include "phonenav/smoother.hpp"
 #include "phonenav/studies.hpp"
@@ -199,8 +200,7 @@ double quantile(std::vector<double> v, double p) {
 }
 
 double r2d(double x) { return std::isfinite(x) ? rad2deg(x) : kNaN; }
-json num(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
-json rpy(const double* v) { return {{"roll", num(v[0])}, {"pitch", num(v[1])}, {"yaw", num(v[2])}}; }
+json rpy(const double* v) { return {{"roll", json_number(v[0])}, {"pitch", json_number(v[1])}, {"yaw", json_number(v[2])}}; }
 
 /// Averages over bins selected by `sel`: returns sqrt(mean of per-bin MSE) and mean of per-bin RMSE.
 struct SpanStats {
@@ -316,14 +316,14 @@ json stats_json(const Accum& a, const std::vector<const Scored*>& runs_scored, c
     at[key] = {{"rmse", rpy(v)}, {"sd", rpy(s)}};
   }
   j["vehicle_at_deg"] = at;
-  j["mount_rmse_after_settle_deg"] = {{"angle", num(r2d(after.m_rms_ang))},
-                                      {"axis1", num(r2d(after.m_rms[0]))},
-                                      {"axis2", num(r2d(after.m_rms[1]))},
-                                      {"axis3", num(r2d(after.m_rms[2]))}};
-  j["mount_sd_after_settle_deg"] = {{"angle_sqrt_trace", num(r2d(after.m_sd_ang))},
-                                    {"axis1", num(r2d(after.m_sd[0]))},
-                                    {"axis2", num(r2d(after.m_sd[1]))},
-                                    {"axis3", num(r2d(after.m_sd[2]))}};
+  j["mount_rmse_after_settle_deg"] = {{"angle", json_number(r2d(after.m_rms_ang))},
+                                      {"axis1", json_number(r2d(after.m_rms[0]))},
+                                      {"axis2", json_number(r2d(after.m_rms[1]))},
+                                      {"axis3", json_number(r2d(after.m_rms[2]))}};
+  j["mount_sd_after_settle_deg"] = {{"angle_sqrt_trace", json_number(r2d(after.m_sd_ang))},
+                                    {"axis1", json_number(r2d(after.m_sd[0]))},
+                                    {"axis2", json_number(r2d(after.m_sd[1]))},
+                                    {"axis3", json_number(r2d(after.m_sd[2]))}};
   std::vector<double> fin, conv;
   int not_conv = 0;
   json failed_runs = json::array(), failed_seeds = json::array(), failed_names = json::array();
@@ -339,20 +339,20 @@ json stats_json(const Accum& a, const std::vector<const Scored*>& runs_scored, c
       failed_names.push_back(recs[r]->name);
     }
   }
-  j["mount_final_error_deg"] = {{"median", num(quantile(fin, 0.5))},
-                                {"p90", num(quantile(fin, 0.9))},
-                                {"max", num(fin.empty() ? kNaN : *std::max_element(fin.begin(), fin.end()))}};
+  j["mount_final_error_deg"] = {{"median", json_number(quantile(fin, 0.5))},
+                                {"p90", json_number(quantile(fin, 0.9))},
+                                {"max", json_number(fin.empty() ? kNaN : *std::max_element(fin.begin(), fin.end()))}};
   std::vector<double> conv_all = conv;  // non-converged count as +inf for the median
   for (int i = 0; i < not_conv; ++i) conv_all.push_back(std::numeric_limits<double>::infinity());
   json times = json::array();
-  for (std::size_t r = 0; r < runs_scored.size(); ++r) times.push_back(num(runs_scored[r]->conv_time));
+  for (std::size_t r = 0; r < runs_scored.size(); ++r) times.push_back(json_number(runs_scored[r]->conv_time));
   j["convergence"] = {{"threshold_deg", opt.converge_deg},
-                      {"median_s", num(quantile(conv_all, 0.5))},
-                      {"p90_s", num(quantile(conv_all, 0.9))},
-                      {"max_s", num(conv.size() == runs_scored.size() && !conv.empty()
+                      {"median_s", json_number(quantile(conv_all, 0.5))},
+                      {"p90_s", json_number(quantile(conv_all, 0.9))},
+                      {"max_s", json_number(conv.size() == runs_scored.size() && !conv.empty()
                                         ? *std::max_element(conv.begin(), conv.end())
                                         : kNaN)},
-                      {"min_s", num(conv.empty() ? kNaN : *std::min_element(conv.begin(), conv.end()))},
+                      {"min_s", json_number(conv.empty() ? kNaN : *std::min_element(conv.begin(), conv.end()))},
                       {"not_converged", not_conv},
                       {"times_s", times}};
   j["failed"] = {{"threshold_deg", opt.fail_deg},
@@ -364,11 +364,11 @@ json stats_json(const Accum& a, const std::vector<const Scored*>& runs_scored, c
     const double lo = chi2_quantile(3 * runs, 0.025) / runs, hi = chi2_quantile(3 * runs, 0.975) / runs;
     j["nees_vehicle_attitude"] = {{"dof", 3},
                                   {"runs", runs},
-                                  {"mean_after_settle", num(after.nees)},
-                                  {"mean_whole", num(whole.nees)},
+                                  {"mean_after_settle", json_number(after.nees)},
+                                  {"mean_whole", json_number(whole.nees)},
                                   {"band95_of_run_mean", {lo, hi}},
-                                  {"fraction_of_epochs_in_band_after_settle", num(after.nees_in_band)},
-                                  {"fraction_of_epochs_in_band_whole", num(whole.nees_in_band)}};
+                                  {"fraction_of_epochs_in_band_after_settle", json_number(after.nees_in_band)},
+                                  {"fraction_of_epochs_in_band_whole", json_number(whole.nees_in_band)}};
   }
   j["scored_bins_after_settle"] = after.bins;
   j["scored_bins_whole"] = whole.bins;
@@ -616,12 +616,12 @@ MonteCarloResult run_montecarlo(const TrialSource& source, int runs, const Filte
         }
       return n > 0 ? r2d(std::sqrt(s / n)) : kNaN;
     };
-    j["zero_estimate_rmse_whole_deg"] = {{"roll", num(span(0.0, truth.zr))}, {"pitch", num(span(0.0, truth.zp))}};
-    j["zero_estimate_rmse_after_settle_deg"] = {{"roll", num(span(opt.settle_s, truth.zr))},
-                                                {"pitch", num(span(opt.settle_s, truth.zp))}};
+    j["zero_estimate_rmse_whole_deg"] = {{"roll", json_number(span(0.0, truth.zr))}, {"pitch", json_number(span(0.0, truth.zp))}};
+    j["zero_estimate_rmse_after_settle_deg"] = {{"roll", json_number(span(opt.settle_s, truth.zr))},
+                                                {"pitch", json_number(span(opt.settle_s, truth.zp))}};
     j["roll_running_mean_bound_deg"] = {
-        {"after_settle", num(span(opt.settle_s, truth.rb))},
-        {"whole", num(span(0.0, truth.rb))},
+        {"after_settle", json_number(span(opt.settle_s, truth.rb))},
+        {"whole", json_number(span(0.0, truth.rb))},
         {"note", "RMS of the running mean of the true roll since t0: the roll error of an estimate whose mean "
                  "roll since start-up is zero (the zero-roll pseudo-observation is the only roll information)"}};
     // The oracle at the last covered bin has seen every true roll sample: the one constant offset a smoother (which
@@ -633,9 +633,9 @@ MonteCarloResult run_montecarlo(const TrialSource& source, int runs, const Filte
         break;
       }
     j["roll_oracle_bound_deg"] = {
-        {"after_settle", num(span(opt.settle_s, truth.ro))},
-        {"whole", num(span(0.0, truth.ro))},
-        {"smoothed_whole", num(last_ro)},
+        {"after_settle", json_number(span(opt.settle_s, truth.ro))},
+        {"whole", json_number(span(0.0, truth.ro))},
+        {"smoothed_whole", json_number(last_ro)},
         {"note", "RMS roll error of the best linear unbiased estimate of a constant roll offset from the true roll "
                  "since t0, with the phone's attitude known exactly and the roll the AR(1) of the zero-roll "
                  "pseudo-observation (pseudo.roll_corr_time_s): what the zero-roll assumption permits on average; "
@@ -658,31 +658,31 @@ MonteCarloResult run_montecarlo(const TrialSource& source, int runs, const Filte
     p["index"] = r.index;
     p["name"] = r.name;
     p["seed"] = r.seed;
-    p["init_time_s"] = num(r.summary.init_time);
+    p["init_time_s"] = json_number(r.summary.init_time);
     p["bank"] = {{"winner", r.summary.bank.winner},
                  {"settled", r.summary.bank.settled},
-                 {"end_time_s", num(r.summary.bank.end_time)},
-                 {"winner_weight", num(r.summary.bank.winner_weight)}};
+                 {"end_time_s", json_number(r.summary.bank.end_time)},
+                 {"winner_weight", json_number(r.summary.bank.winner_weight)}};
     if (r.has_mount)
       p["mount_true_deg"] = {rad2deg(r.mount_true.roll), rad2deg(r.mount_true.pitch), rad2deg(r.mount_true.yaw)};
     if (r.ours.have_mount_est)
       p["mount_est_deg"] = {rad2deg(r.ours.mount_est.roll), rad2deg(r.ours.mount_est.pitch),
                             rad2deg(r.ours.mount_est.yaw)};
-    p["final_mount_error_deg"] = num(r2d(r.ours.final_mount_err));
-    p["convergence_time_s"] = num(r.ours.conv_time);
+    p["final_mount_error_deg"] = json_number(r2d(r.ours.final_mount_err));
+    p["convergence_time_s"] = json_number(r.ours.conv_time);
     // A fixed phone's detected handling events are false alarms (each one re-initializes the mount); the offset
     // found for late fixes (gnss.estimate_time_offset) beside the one in use.
     p["handling_events"] = r.summary.handling_events;
-    p["drive_s"] = num(r.summary.last_imu_time - r.summary.first_imu_time);
-    p["time_offset_s"] = num(r.summary.time_offset);
-    p["time_offset_estimate_s"] = num(r.summary.time_offset_estimate);
+    p["drive_s"] = json_number(r.summary.last_imu_time - r.summary.first_imu_time);
+    p["time_offset_s"] = json_number(r.summary.time_offset);
+    p["time_offset_estimate_s"] = json_number(r.summary.time_offset_estimate);
     p["failed"] = !(r2d(r.ours.final_mount_err) <= opt.fail_deg);
     const double ro3[3] = {r2d(r.ours.rms_after[0]), r2d(r.ours.rms_after[1]), r2d(r.ours.rms_after[2])};
     p["vehicle_rmse_after_settle_deg"] = rpy(ro3);
     if (r.has_ref) {
       const double rr3[3] = {r2d(r.ref.rms_after[0]), r2d(r.ref.rms_after[1]), r2d(r.ref.rms_after[2])};
-      p["reference"] = {{"final_mount_error_deg", num(r2d(r.ref.final_mount_err))},
-                        {"convergence_time_s", num(r.ref.conv_time)},
+      p["reference"] = {{"final_mount_error_deg", json_number(r2d(r.ref.final_mount_err))},
+                        {"convergence_time_s", json_number(r.ref.conv_time)},
                         {"vehicle_rmse_after_settle_deg", rpy(rr3)}};
     }
     per.push_back(p);

@@ -9,6 +9,7 @@
 
 #include "parallel.hpp"
 #include "phonenav/error.hpp"
+#include "phonenav/json_number.hpp"
 #include "phonenav/run.hpp"
 #include "phonenav/studies.hpp"
 
@@ -47,7 +48,6 @@ struct JobResult {
   std::vector<double> err;  // horizontal error (m) at tau = k grid; NaN where no epoch
 };
 
-json num(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
 
 std::string key_of(double T) {
   char b[32];
@@ -161,8 +161,8 @@ OutageResult run_outage(const TrialSource& source, int ntrials, const FilterConf
         for (double T : opt.report_at_s) {
           const long k = std::lround(T / opt.grid_s);
           if (k < 0 || k >= static_cast<long>(K)) continue;
-          al[key_of(T)] = num(pending_pair.empty() ? kNaN : pending_pair[0].err[k]);
-          st[key_of(T)] = num(r.err[k]);
+          al[key_of(T)] = json_number(pending_pair.empty() ? kNaN : pending_pair[0].err[k]);
+          st[key_of(T)] = json_number(r.err[k]);
         }
         pw["aligned_error_m"] = al;
         pw["standard_error_m"] = st;
@@ -201,9 +201,9 @@ OutageResult run_outage(const TrialSource& source, int ntrials, const FilterConf
     if (k < 0 || k >= static_cast<long>(K)) continue;
     const double a = cnt[0][k] > 0 ? std::sqrt(se[0][k] / cnt[0][k]) : kNaN;
     const double s = cnt[1][k] > 0 ? std::sqrt(se[1][k] / cnt[1][k]) : kNaN;
-    al[key_of(T)] = num(a);
-    st[key_of(T)] = num(s);
-    ratio[key_of(T)] = num(a / s);
+    al[key_of(T)] = json_number(a);
+    st[key_of(T)] = json_number(s);
+    ratio[key_of(T)] = json_number(a / s);
     na[key_of(T)] = cnt[0][k];
   }
   j["aligned_rms_m"] = al;
