@@ -34,6 +34,7 @@ gnss:
   time_offset_lookahead_s: 300  # the GNSS time offset is looked for over at most this much of the trip before the filter starts (0: only online), s
 pseudo:
   estimate_lever_arm: false  # estimate the forward lever arm from the turns
+  lever_arm_consider: true  # not estimated: the lever arm's and side-slip's prior SDs in the NHC's noise while fixes come
   lever_arm_x_m: 0  # phone offset from the rear-axle centre, forward, m
   lever_arm_y_m: 0  # phone offset from the rear-axle centre, right, m
   lever_arm_z_m: 0  # phone offset from the rear-axle centre, down, m
@@ -44,8 +45,9 @@ pseudo:
   roll_corr_time_s: 5  # its correlation time; per update sd^2*max(1, 2 tau/dt), s
   gate_prob: 0  # chi-square gate for pseudo-observations (0 = none)
   min_speed_mps: 1  # NHC skipped below this speed, m/s
-  lever_arm_sd_m: 2  # prior 1-sigma of the estimated forward lever arm about lever_arm_x_m, m
-  side_slip_sd_deg_per_g: 5  # prior 1-sigma (about zero) of the rear axle's side-slip angle per g of lateral acceleration, estimated with the lever arm, deg/g
+  lever_arm_sd_m: 2  # prior 1-sigma of the forward lever arm about lever_arm_x_m (estimated with estimate_lever_arm, else considered with lever_arm_consider), m
+  side_slip_sd_deg_per_g: 5  # prior 1-sigma (about zero) of the rear axle's side-slip angle per g of lateral acceleration (estimated or considered with the lever arm), deg/g
+  consider_max_fix_gap_s: 3  # with lever_arm_consider: the lever arm's and side-slip's uncertainty enters the NHC only while the newest fix is at most this old (not in GNSS outages), s
 speed_aid:
   enabled: true  # vehicle speed updates (wheel/CAN/OBD-II) when a speed input is given (run --speed, comma2k19's CAN)
   estimate_scale: true  # estimate the wheel-radius (scale) error from the GNSS speeds, scale_sd its prior

@@ -22,6 +22,7 @@ pseudo:
   roll_sd_deg: 5.5                 # the truth roll is an AR(1) with SD 5.5 deg and a correlation time of about 1.2 s
   roll_corr_time_s: 1.2
   estimate_lever_arm: false        # the paper's NHC holds at the phone (no lever arm)
+  lever_arm_consider: false        # nor is it uncertain there: the NHC at full weight in turns too
 init:
   level_max_rate_deg_s: 30         # the trajectory never stops and turns from the start: accept a slowly turning window
 handling:

@@ -57,8 +57,9 @@ const std::vector<Key>& keys() {
       {"roll_corr_time_s", &FilterConfig::roll_corr_time, 1.0, "its correlation time; per update sd^2*max(1, 2 tau/dt), s", "pseudo"},
       {"gate_prob", &FilterConfig::pseudo_gate_prob, 1.0, "chi-square gate for pseudo-observations (0 = none)", "pseudo"},
       {"min_speed_mps", &FilterConfig::pseudo_min_speed, 1.0, "NHC skipped below this speed, m/s", "pseudo"},
-      {"lever_arm_sd_m", &FilterConfig::lever_arm_sd0, 1.0, "prior 1-sigma of the estimated forward lever arm about lever_arm_x_m, m", "pseudo"},
-      {"side_slip_sd_deg_per_g", &FilterConfig::side_slip_sd0, kDeg / 9.80665, "prior 1-sigma (about zero) of the rear axle's side-slip angle per g of lateral acceleration, estimated with the lever arm, deg/g", "pseudo"},
+      {"lever_arm_sd_m", &FilterConfig::lever_arm_sd0, 1.0, "prior 1-sigma of the forward lever arm about lever_arm_x_m (estimated with estimate_lever_arm, else considered with lever_arm_consider), m", "pseudo"},
+      {"side_slip_sd_deg_per_g", &FilterConfig::side_slip_sd0, kDeg / 9.80665, "prior 1-sigma (about zero) of the rear axle's side-slip angle per g of lateral acceleration (estimated or considered with the lever arm), deg/g", "pseudo"},
+      {"consider_max_fix_gap_s", &FilterConfig::consider_max_fix_gap, 1.0, "with lever_arm_consider: the lever arm's and side-slip's uncertainty enters the NHC only while the newest fix is at most this old (not in GNSS outages), s", "pseudo"},
       {"sd_mps", &FilterConfig::speed_sd, 1.0, "white noise 1-sigma of one speed sample, m/s", "speed_aid"},
       {"scale_sd", &FilterConfig::speed_scale_sd, 1.0, "relative 1-sigma of the wheel radius (scale error of the speed; 0.01 = 1 %)", "speed_aid"},
       {"rate_hz", &FilterConfig::speed_rate_hz, 1.0, "speed updates applied at most this often (the newest sample), Hz", "speed_aid"},
@@ -177,6 +178,10 @@ FilterConfig from_node(const YAML::Node& root, const std::string& name) {
         try { c.estimate_lever_arm = kt->second.as<bool>(); } catch (const YAML::Exception&) { throw ConfigError(where + ": expected true or false"); }
         continue;
       }
+      if (sec == "pseudo" && key == "lever_arm_consider") {
+        try { c.lever_arm_consider = kt->second.as<bool>(); } catch (const YAML::Exception&) { throw ConfigError(where + ": expected true or false"); }
+        continue;
+      }
       if (sec == "pseudo" && (key == "lever_arm_x_m" || key == "lever_arm_y_m" || key == "lever_arm_z_m")) {
         c.lever_arm_b(key[10] - 'x') = as_double(kt->second, where);  // signed: any offset
         continue;
@@ -251,6 +256,8 @@ FilterConfig from_node(const YAML::Node& root, const std::string& name) {
   if (std::abs(c.lever_arm_b.x()) > 10.0 || std::abs(c.lever_arm_b.y()) > 10.0 || std::abs(c.lever_arm_b.z()) > 10.0)
     throw ConfigError(name + ": pseudo.lever_arm_{x,y,z}_m must be within +-10 m");
   if (c.hd_onset_margin_s < 0.0) throw ConfigError(name + ": handling.onset_margin_s must not be negative");
+  if (!(c.consider_max_fix_gap >= 0.0) || !std::isfinite(c.consider_max_fix_gap))
+    throw ConfigError(name + ": pseudo.consider_max_fix_gap_s must be >= 0");
   return c;
 }
 
@@ -309,6 +316,8 @@ std::string config_to_yaml(const FilterConfig& c) {
     if (std::string(s) == "pseudo") {
       o << "  estimate_lever_arm: " << (c.estimate_lever_arm ? "true" : "false")
         << "  # estimate the forward lever arm from the turns\n";
+      o << "  lever_arm_consider: " << (c.lever_arm_consider ? "true" : "false")
+        << "  # not estimated: the lever arm's and side-slip's prior SDs in the NHC's noise while fixes come\n";
       const char* ax[3] = {"x", "y", "z"};
       const char* what[3] = {"forward", "right", "down"};
       for (int i = 0; i < 3; ++i) {

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <memory>
 #include <fstream>
@@ -154,6 +155,36 @@ TEST(FilterAccuracy, RealisticFamilyFiftySeeds) {
   const int need = static_cast<int>(std::ceil(0.96 * kSeeds)) - (kSeeds < 50 ? 1 : 0);
   EXPECT_GE(good, need);
   EXPECT_LE(median, 1.0);
+}
+
+// A phone 0.5-2.5 m ahead of the rear axle (and off the centre line, above it) in a car whose rear tyres slip 2-6 deg
+// per g in turns, everything else ideal, the default configuration, 50 seeds (PHONENAV_TEST_SCALE: fewer, at
+// least 10): the NHC does not hold at the phone, and the default filter neither estimates the lever arm nor the
+// slip. Their prior uncertainty in the NHC's noise (pseudo.lever_arm_consider, docs/conventions.md "Lever arm")
+// keeps the vehicle attitude's SDs honest: mean NEES (3 dof) within the 95 % band of the seeds' mean. Without it
+// the same drives give 4.18 against a band of 2.36-3.72 (the turns pull the mount yaw by more than its SD); with it
+// 2.96.
+TEST(FilterAccuracy, LeverArmAndSideSlipKeepTheSdsHonest) {
+  const int kSeeds = phonenav::test_support::scaled(50, 10);
+  auto fam = std::make_shared<sim::Scenario>(sim::default_scenario());
+  fam->lever_arm_x_range_m = std::array<double, 2>{0.5, 2.5};
+  fam->lever_arm_y_range_m = std::array<double, 2>{-0.4, 0.4};
+  fam->lever_arm_z_range_m = std::array<double, 2>{-0.8, -0.1};
+  fam->side_slip_range_deg_per_g = std::array<double, 2>{2.0, 6.0};
+  const studies::TrialSource src = [fam](int i) {
+    const std::uint64_t seed = 9100 + static_cast<std::uint64_t>(i);
+    return studies::trial_from_simulation(sim::simulate(*fam, seed), seed, "lever#" + std::to_string(i));
+  };
+  studies::MonteCarloOptions o;
+  o.settle_s = 60.0;
+  o.threads = 2;
+  const studies::MonteCarloResult r = studies::run_montecarlo(src, kSeeds, default_config(), o);
+  const auto& nees = r.summary.at("results").at("nees_vehicle_attitude");
+  const double mean = nees.at("mean_after_settle").get<double>();
+  const double lo = nees.at("band95_of_run_mean")[0].get<double>(), hi = nees.at("band95_of_run_mean")[1].get<double>();
+  std::printf("lever arm + side-slip, %d seeds, t >= 60 s: mean NEES %.2f (band %.2f..%.2f)\n", kSeeds, mean, lo, hi);
+  EXPECT_GE(mean, lo);
+  EXPECT_LE(mean, hi);
 }
 
 // Fixes stamped late (a fused phone location describes the car up to 2 s before its stamp), the default

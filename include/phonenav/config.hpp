@@ -93,6 +93,15 @@ struct FilterConfig {
   // forward lever arm (a turn's lateral velocity at the phone is omega_z (l_x - k v_x^2): speed tells them apart).
   // Unestimated, the slip read as a lever arm 0.5-2.4 m too short on simulated drives. Prior about zero.
   double side_slip_sd0 = 5.0 * kDeg / 9.80665;  // rad per m/s^2 (YAML pseudo.side_slip_sd_deg_per_g)
+  // Not estimated, the two are still uncertain: with lever_arm_consider their prior SDs (lever_arm_sd0, side_slip_sd0)
+  // enter the NHC's noise as consider parameters (a turn's lateral velocity at the phone is omega_z (l_x - k v_x^2),
+  // unknown), but only while fixes come (the newest at most consider_max_fix_gap old): there they keep the turns
+  // from pulling the mount and the heading off (realistic family, 50 drives: vehicle yaw NEES 4.83 -> 3.62, band
+  // 2.36-3.72; median yaw RMSE 0.37 -> 0.30 deg). In a GNSS outage the NHC is the only aiding and its bias is bounded
+  // (l_x times the heading change), while a weakened NHC lets the lateral velocity drift: there it stays at full
+  // weight (rtklibexplorer outages: 3.2 m RMS at 30 s either way, 19 m when considered throughout).
+  bool lever_arm_consider = true;       // YAML pseudo.lever_arm_consider
+  double consider_max_fix_gap = 3.0;    // s (YAML pseudo.consider_max_fix_gap_s)
 
   // --- vehicle speed aiding (aligned filter; models/vehicle_speed.hpp, docs/formats.md "speed.csv") ---
   // A wheel / CAN / OBD-II speed input (Navigator::push_speed, RunOptions::speed): without one nothing changes.

@@ -286,6 +286,7 @@ class Engine {
       if constexpr (L::has_mount) feed_speed_scale(fx);
       if constexpr (L::has_mount) hd_.course_fix(t_now, fx, bank_.running());
       gnss_.applied(fx);
+      last_fix_time_ = t_now;
       bank_.fix_applied();
       epoch_.gnss_update = true;
     }
@@ -313,6 +314,10 @@ class Engine {
       const Vec3& gyro = s.omega_is_s;
       const double dtp = std::min(s.time - last_pseudo_time_, 1.0);
       last_pseudo_time_ = s.time;
+      // Not while the bank runs: its hypotheses are weighed by their likelihoods, which need one noise model (the
+      // consider noise depends on each hypothesis' own velocity and rates in its vehicle frame; seen: position-only
+      // fixes, the bank settled on a hypothesis 66 deg off).
+      consider_now_ = cfg_.lever_arm_consider && !bank_.running() && s.time - last_fix_time_ <= cfg_.consider_max_fix_gap;
       if (stat_.stationary()) {
         for (auto& h : hyps) {
           if (!h.active) continue;
@@ -323,6 +328,7 @@ class Engine {
       if constexpr (L::has_mount) {
         if (!hd_.handling()) {
           const double kn = std::sqrt(std::max(1.0, 2.0 * cfg_.nhc_corr_time / dtp));
+          consider_scale_ = kn * kn;
           const double kr = std::sqrt(std::max(1.0, 2.0 * cfg_.roll_corr_time / dtp));
           for (std::size_t j = 0; j < hyps.size(); ++j)
             if (hyps[j].active)
@@ -340,11 +346,12 @@ class Engine {
       // the roll violation is correlated in distance, not time: at a standstill every update would repeat the same
       // measurement of the same (nonzero) roll, so none is made.
       if (f.x.l_b.isZero() && !cfg_.estimate_lever_arm) {
+        auto m = models::nhc(f.x, nhc_sd);
+        if (consider_now_) m.R += consider_noise(f, gyro);
         if (!stat_.stationary())
-          f.apply_two(models::nhc(f.x, nhc_sd), pseudo_gate2_, Model::Nhc, models::zero_roll(f.x, roll_sd),
-                      pseudo_gate1_, Model::Roll);
+          f.apply_two(m, pseudo_gate2_, Model::Nhc, models::zero_roll(f.x, roll_sd), pseudo_gate1_, Model::Roll);
         else
-          f.apply(models::nhc(f.x, nhc_sd), pseudo_gate2_, Model::Nhc);
+          f.apply(m, pseudo_gate2_, Model::Nhc);
       } else {
         // The NHC at the rear axle, the phone l_b ahead of it, the axle's side-slip (models::nhc_lever_slip).
         // While the forward component and the slip are estimated (the single filter, not while handled), their
@@ -356,6 +363,8 @@ class Engine {
           J.col(0) = models::nhc_lever_J_lx(f.x, gyro);
           J.col(1) = models::nhc_slip_J_k(f.x, gyro);
           m.R += J * P_lk_ * J.transpose();
+        } else if (consider_now_) {
+          m.R += consider_noise(f, gyro);
         }
         if (est) {
           f.flush_predict();
@@ -369,6 +378,18 @@ class Engine {
       return;
     }
     if (!stat_.stationary()) f.apply(models::zero_roll(f.x, roll_sd), pseudo_gate1_, Model::Roll);
+  }
+
+  /// The NHC's noise for the lever arm and the side-slip taken as uncertain but not estimated (consider parameters,
+  /// docs/conventions.md "Lever arm"): J P_lk J^T with J = [d h / d l_x, d h / d k] at their prior (lever_arm_sd_m,
+  /// side_slip_sd_deg_per_g), scaled like the NHC's own noise for its correlation over nhc_corr_time_s
+  /// (the factor 2 tau / dt of apply_pseudo_observations): a turn's unmodelled lateral velocity omega_z (l_x - k v_x^2) is one
+  /// error for the whole turn, not a fresh one at every update.
+  Eigen::Matrix2d consider_noise(const Filter<L>& f, const Vec3& gyro) const {
+    Eigen::Matrix2d J;
+    J.col(0) = models::nhc_lever_J_lx(f.x, gyro);
+    J.col(1) = models::nhc_slip_J_k(f.x, gyro);
+    return consider_scale_ * (J * P_lk_ * J.transpose());
   }
 
   /// The forward lever arm l_x and the rear axle's side-slip k as a decoupled (Schmidt-style) two-parameter
@@ -620,6 +641,9 @@ class Engine {
   double speed_gate_ = 0.0;
   // the forward lever arm
   Eigen::Matrix2d P_lk_ = Eigen::Matrix2d::Identity();  // covariance of (l_x m, k rad per m/s^2), update_lever_arm
+  double consider_scale_ = 1.0;     // the NHC noise's correlation factor 2 tau / dt (consider_noise)
+  bool consider_now_ = false;        // the lever arm and side-slip considered in this pseudo epoch's NHC
+  double last_fix_time_ = -1e300;    // s: the newest fix handed to the filter (accepted or not)
   double slip_k_ = 0.0;                                    // rad per m/s^2: the rear axle's side-slip per a_lat
   static constexpr double kSlipMax = 20.0 * kDeg / 9.80665;  // a car's is 2-6 deg/g
   static constexpr double kLeverMin = -2.0, kLeverMax = 5.0;  // m: where a phone in a car can be ahead of the axle
