@@ -81,6 +81,21 @@ TEST(Initializer, FromAFixWithSpeedAndCourse) {
   EXPECT_EQ(st.vel_sd, c.init_vel_sd);
 }
 
+// A logger writing 0 for an unknown accuracy: the initial position SD is the default, as for the position updates
+// (FixNoise), not 0 (a position covariance of zero, and every later fix gated out against it).
+TEST(Initializer, AZeroAccuracyIsNoAccuracy) {
+  const FilterConfig c = default_config();
+  Initializer init(InitOptions::from(c));
+  feed(init, 10.0, 2.0, at_rest(Mat3::Identity()), Vec3::Zero());
+  GnssFix f = fix(10.0, 0.0, 12.0, 0.0);
+  f.h_acc = 0.0;
+  f.v_acc = -1.0;
+  InitialState st;
+  ASSERT_TRUE(init.initial_state(f, 10.0, 0.0, kNoOffsetSd, st));
+  EXPECT_EQ(st.pos_sd_h, c.init_pos_sd);
+  EXPECT_EQ(st.pos_sd_v, std::max(c.init_pos_sd, c.gnss_pos_sd_v));
+}
+
 TEST(Initializer, ALateFixIsMovedAlongTheVelocity) {
   Initializer init(InitOptions::from(default_config()));
   feed(init, 10.5, 2.0, at_rest(Mat3::Identity()), Vec3::Zero());

@@ -188,8 +188,10 @@ bool Initializer::initial_state(const GnssFix& fx, double t_now, double offset,
   x.l_b = opt_.lever_arm_b;
   st.C_level = C_level;
   const FixNoise& n = opt_.noise;
-  st.pos_sd_h = std::isfinite(fx.h_acc) && n.use_accuracy ? fx.h_acc * n.acc_scale : opt_.pos_sd;
-  st.pos_sd_v = std::isfinite(fx.v_acc) && n.use_accuracy ? fx.v_acc * n.acc_scale : std::max(opt_.pos_sd, n.pos_sd_v);
+  // The accuracy-or-default rule of the position updates (FixNoise): a zero or negative accuracy (loggers write 0
+  // for "unknown") is no accuracy, not a position known exactly.
+  st.pos_sd_h = n.accuracy_or(fx.h_acc, opt_.pos_sd);
+  st.pos_sd_v = n.accuracy_or(fx.v_acc, std::max(opt_.pos_sd, n.pos_sd_v));
   st.vel_sd = vel_sd;
   st.level_sd = level_sd;
   st.vehicle_level_sd = opt_.vehicle_level_sd;
