@@ -371,7 +371,10 @@ TEST(Smoother, SmoothedNeesInBandWithGaussMarkovGnssModelled) {
 // A 60 s GNSS outage in the middle of a drive: the smoother bridges it from both sides. RMS horizontal error over
 // the middle 10 s of the outage, smoothed <= 1/3 of the forward filter's (pooled over seeds).
 TEST(Smoother, OutageBridgedFromBothSides) {
-  const int kSeeds = phonenav::test_support::scaled(6, 2);  // PHONENAV_TEST_SCALE: fewer seeds, same bound
+  // Always the 6 seeds (not fewer under PHONENAV_TEST_SCALE): the ratio is dominated by the drives whose forward
+  // error is large, and the first two alone sit at the bound (0.323 with the lever arm not considered, 0.377 with
+  // it; all six: 0.242 and 0.254). Under ASan the six take ~26 s.
+  const int kSeeds = 6;
   std::vector<double> f2(kSeeds), s2(kSeeds);
   std::vector<long> nf(kSeeds), ns(kSeeds);
   parallel_for(kSeeds, [&](int i) {
