@@ -8,6 +8,7 @@
 #include <memory>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <string>
 #include <thread>
 
 #include "phonenav/ekf.hpp"
@@ -66,6 +67,20 @@ void parallel_for(int n, F f) {
   b.join();
 }
 
+/// The Monte Carlo study of a scenario family (every run its own draw), seeds seed0 + i, the default configuration,
+/// scored after settle_s, on 2 threads.
+studies::MonteCarloResult family_study(std::shared_ptr<const sim::Scenario> fam, std::uint64_t seed0,
+                                       const std::string& name, int runs, double settle_s) {
+  const studies::TrialSource src = [fam, seed0, name](int i) {
+    const std::uint64_t seed = seed0 + static_cast<std::uint64_t>(i);
+    return studies::trial_from_simulation(sim::simulate(*fam, seed), seed, name + "#" + std::to_string(i));
+  };
+  studies::MonteCarloOptions o;
+  o.settle_s = settle_s;
+  o.threads = 2;
+  return studies::run_montecarlo(src, runs, default_config(), o);
+}
+
 }  // namespace
 
 // Phone-grade sensors (the default scenario: acc bias 0.1 m/s^2, noise 0.1 m/s^2 per sample; gyro bias 0.3 deg/s,
@@ -116,20 +131,14 @@ TEST(FilterAccuracy, SimulatedDrivesFiftySeeds) {
 // jitter), the default configuration, 50 seeds (PHONENAV_TEST_SCALE: fewer, at least 10), scored by the Monte
 // Carlo study after 120 s. The requirements are a real phone's: the final mount within 2 deg in >= 96 % of the
 // drives and the median drive's vehicle yaw RMSE <= 1 deg. Seeds from 9000, not the ones the study was
-// developed on (montecarlo --seed 1). The NEES is printed, not asserted: drives that lose the heading in
-// stop-and-go before the time offset is known (docs/handling.md) put it far outside its band.
+// developed on (montecarlo --seed 1). The NEES is printed, not asserted: 3.8 on these seeds against the band
+// 2.36-3.72 (4.9 before the lever arm was considered), the rest is the pitch, over-confident because the GNSS
+// altitude's correlated error is taken as white (docs/conventions.md, "Lever arm").
 TEST(FilterAccuracy, RealisticFamilyFiftySeeds) {
   const int kSeeds = phonenav::test_support::scaled(50, 10);
   auto fam = std::make_shared<sim::Scenario>(
       sim::load_scenario_yaml((phonenav::test_support::source_dir() / "scenarios" / "realistic.yaml").string()));
-  const studies::TrialSource src = [fam](int i) {
-    const std::uint64_t seed = 9000 + static_cast<std::uint64_t>(i);
-    return studies::trial_from_simulation(sim::simulate(*fam, seed), seed, "realistic#" + std::to_string(i));
-  };
-  studies::MonteCarloOptions o;
-  o.settle_s = 120.0;
-  o.threads = 2;
-  const studies::MonteCarloResult r = studies::run_montecarlo(src, kSeeds, default_config(), o);
+  const studies::MonteCarloResult r = family_study(fam, 9000, "realistic", kSeeds, 120.0);
   const nlohmann::json& per = r.summary.at("per_run");
   ASSERT_EQ(static_cast<int>(per.size()), kSeeds);
   int good = 0;
@@ -171,14 +180,7 @@ TEST(FilterAccuracy, LeverArmAndSideSlipKeepTheSdsHonest) {
   fam->lever_arm_y_range_m = std::array<double, 2>{-0.4, 0.4};
   fam->lever_arm_z_range_m = std::array<double, 2>{-0.8, -0.1};
   fam->side_slip_range_deg_per_g = std::array<double, 2>{2.0, 6.0};
-  const studies::TrialSource src = [fam](int i) {
-    const std::uint64_t seed = 9100 + static_cast<std::uint64_t>(i);
-    return studies::trial_from_simulation(sim::simulate(*fam, seed), seed, "lever#" + std::to_string(i));
-  };
-  studies::MonteCarloOptions o;
-  o.settle_s = 60.0;
-  o.threads = 2;
-  const studies::MonteCarloResult r = studies::run_montecarlo(src, kSeeds, default_config(), o);
+  const studies::MonteCarloResult r = family_study(fam, 9100, "lever", kSeeds, 60.0);
   const auto& nees = r.summary.at("results").at("nees_vehicle_attitude");
   const double mean = nees.at("mean_after_settle").get<double>();
   const double lo = nees.at("band95_of_run_mean")[0].get<double>(), hi = nees.at("band95_of_run_mean")[1].get<double>();
