@@ -4,6 +4,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -23,6 +24,40 @@ struct Key {
   const char* comment;
   const char* section;
 };
+
+/// The switches (true / false), in the order each section prints them (config_to_yaml: first in the section).
+struct BoolKey {
+  const char* name;
+  bool FilterConfig::*member;
+  const char* comment;
+  const char* section;
+};
+
+const std::vector<BoolKey>& bool_keys() {
+  static const std::vector<BoolKey> k = {
+      {"use_accuracy", &FilterConfig::gnss_use_accuracy, "use the accuracy columns of gnss.csv", "gnss"},
+      {"use_speed", &FilterConfig::use_gnss_speed, "GNSS speed updates", "gnss"},
+      {"use_course", &FilterConfig::use_gnss_course, "GNSS course updates", "gnss"},
+      {"estimate_time_offset", &FilterConfig::gnss_estimate_time_offset,
+       "estimate the GNSS time offset from the course against the gyro", "gnss"},
+      {"estimate_lever_arm", &FilterConfig::estimate_lever_arm, "estimate the forward lever arm from the turns",
+       "pseudo"},
+      {"lever_arm_consider", &FilterConfig::lever_arm_consider,
+       "not estimated: the lever arm's and side-slip's prior SDs in the NHC's noise while fixes come", "pseudo"},
+      {"enabled", &FilterConfig::stationary_enabled,
+       "zero-velocity and zero-rotation updates and attitude hold while the car stands still", "stationary"},
+      {"enabled", &FilterConfig::speed_enabled,
+       "vehicle speed updates (wheel/CAN/OBD-II) when a speed input is given (run --speed, comma2k19's CAN)",
+       "speed_aid"},
+      {"estimate_scale", &FilterConfig::speed_estimate_scale,
+       "estimate the wheel-radius (scale) error from the GNSS speeds, scale_sd its prior", "speed_aid"},
+      {"enabled", &FilterConfig::handling_enabled,
+       "detect the phone being handled; no vehicle constraints meanwhile, then re-estimate the mount", "handling"},
+      {"force_triggers", &FilterConfig::hd_force_triggers,
+       "the vertical/horizontal force tests raise an event (else they only keep one from ending)", "handling"},
+  };
+  return k;
+}
 
 const std::vector<Key>& keys() {
   static const std::vector<Key> k = {
@@ -164,22 +199,10 @@ FilterConfig from_node(const YAML::Node& root, const std::string& name) {
         else throw ConfigError(where + ": expected linear or zoh");
         continue;
       }
-      if (sec == "gnss" && (key == "use_accuracy" || key == "use_speed" || key == "use_course" ||
-                            key == "estimate_time_offset")) {
-        bool v = false;
-        try { v = kt->second.as<bool>(); } catch (const YAML::Exception&) { throw ConfigError(where + ": expected true or false"); }
-        if (key == "use_accuracy") c.gnss_use_accuracy = v;
-        if (key == "use_speed") c.use_gnss_speed = v;
-        if (key == "use_course") c.use_gnss_course = v;
-        if (key == "estimate_time_offset") c.gnss_estimate_time_offset = v;
-        continue;
-      }
-      if (sec == "pseudo" && key == "estimate_lever_arm") {
-        try { c.estimate_lever_arm = kt->second.as<bool>(); } catch (const YAML::Exception&) { throw ConfigError(where + ": expected true or false"); }
-        continue;
-      }
-      if (sec == "pseudo" && key == "lever_arm_consider") {
-        try { c.lever_arm_consider = kt->second.as<bool>(); } catch (const YAML::Exception&) { throw ConfigError(where + ": expected true or false"); }
+      const auto bk = std::find_if(bool_keys().begin(), bool_keys().end(),
+                                   [&](const BoolKey& b) { return sec == b.section && key == b.name; });
+      if (bk != bool_keys().end()) {
+        try { c.*(bk->member) = kt->second.as<bool>(); } catch (const YAML::Exception&) { throw ConfigError(where + ": expected true or false"); }
         continue;
       }
       if (sec == "pseudo" && (key == "lever_arm_x_m" || key == "lever_arm_y_m" || key == "lever_arm_z_m")) {
@@ -192,20 +215,6 @@ FilterConfig from_node(const YAML::Node& root, const std::string& name) {
         if (key == "time_offset_s") c.gnss_time_offset = v;
         else if (key == "time_offset_min_s") c.gnss_time_offset_min = v;
         else c.gnss_time_offset_max = v;
-        continue;
-      }
-      if (sec == "handling" && key == "force_triggers") {
-        try { c.hd_force_triggers = kt->second.as<bool>(); } catch (const YAML::Exception&) { throw ConfigError(where + ": expected true or false"); }
-        continue;
-      }
-      if (sec == "speed_aid" && key == "estimate_scale") {
-        try { c.speed_estimate_scale = kt->second.as<bool>(); } catch (const YAML::Exception&) { throw ConfigError(where + ": expected true or false"); }
-        continue;
-      }
-      if ((sec == "stationary" || sec == "handling" || sec == "speed_aid") && key == "enabled") {
-        bool v = false;
-        try { v = kt->second.as<bool>(); } catch (const YAML::Exception&) { throw ConfigError(where + ": expected true or false"); }
-        (sec == "stationary" ? c.stationary_enabled : sec == "handling" ? c.handling_enabled : c.speed_enabled) = v;
         continue;
       }
       if (sec == "bank" && key == "hypotheses") {
@@ -306,18 +315,9 @@ std::string config_to_yaml(const FilterConfig& c) {
         << "  # random_walk | gauss_markov\n"
         << "  sample_hold: " << (c.imu_zoh ? "zoh" : "linear")
         << "  # linear: samples are instantaneous values; zoh: sample k held over [t_k, t_k+1)\n";
-    if (std::string(s) == "gnss") {
-      o << "  use_accuracy: " << (c.gnss_use_accuracy ? "true" : "false") << "  # use the accuracy columns of gnss.csv\n";
-      o << "  use_speed: " << (c.use_gnss_speed ? "true" : "false") << "  # GNSS speed updates\n";
-      o << "  use_course: " << (c.use_gnss_course ? "true" : "false") << "  # GNSS course updates\n";
-      o << "  estimate_time_offset: " << (c.gnss_estimate_time_offset ? "true" : "false")
-        << "  # estimate the GNSS time offset from the course against the gyro\n";
-    }
+    for (const BoolKey& b : bool_keys())
+      if (std::string(b.section) == s) o << "  " << b.name << ": " << (c.*(b.member) ? "true" : "false") << "  # " << b.comment << "\n";
     if (std::string(s) == "pseudo") {
-      o << "  estimate_lever_arm: " << (c.estimate_lever_arm ? "true" : "false")
-        << "  # estimate the forward lever arm from the turns\n";
-      o << "  lever_arm_consider: " << (c.lever_arm_consider ? "true" : "false")
-        << "  # not estimated: the lever arm's and side-slip's prior SDs in the NHC's noise while fixes come\n";
       const char* ax[3] = {"x", "y", "z"};
       const char* what[3] = {"forward", "right", "down"};
       for (int i = 0; i < 3; ++i) {
@@ -326,19 +326,6 @@ std::string config_to_yaml(const FilterConfig& c) {
         o << "  lever_arm_" << ax[i] << "_m: " << buf << "  # phone offset from the rear-axle centre, " << what[i] << ", m\n";
       }
     }
-    if (std::string(s) == "stationary")
-      o << "  enabled: " << (c.stationary_enabled ? "true" : "false")
-        << "  # zero-velocity and zero-rotation updates and attitude hold while the car stands still\n";
-    if (std::string(s) == "speed_aid")
-      o << "  enabled: " << (c.speed_enabled ? "true" : "false")
-        << "  # vehicle speed updates (wheel/CAN/OBD-II) when a speed input is given (run --speed, comma2k19's CAN)\n"
-        << "  estimate_scale: " << (c.speed_estimate_scale ? "true" : "false")
-        << "  # estimate the wheel-radius (scale) error from the GNSS speeds, scale_sd its prior\n";
-    if (std::string(s) == "handling")
-      o << "  enabled: " << (c.handling_enabled ? "true" : "false")
-        << "  # detect the phone being handled; no vehicle constraints meanwhile, then re-estimate the mount\n"
-        << "  force_triggers: " << (c.hd_force_triggers ? "true" : "false")
-        << "  # the vertical/horizontal force tests raise an event (else they only keep one from ending)\n";
     if (std::string(s) == "bank") o << "  hypotheses: " << c.bank_size << "  # initial phone-yaw hypotheses, spaced uniformly\n";
     for (const Key& k : keys()) {
       if (std::string(k.section) != s) continue;
