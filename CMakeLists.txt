@@ -60,18 +60,23 @@ set_target_properties(phonenav PROPERTIES POSITION_INDEPENDENT_CODE ON)
 option(PHONENAV_UNITY "Compile the light files in unity groups (faster build)" ON)
 if(PHONENAV_UNITY)
   set_target_properties(phonenav PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE GROUP)
-  foreach(group_files IN ITEMS
-          "readers:src/io/formats_comma2k19.cpp,src/io/formats_common.cpp,src/io/formats_generic.cpp,src/io/formats_gnsslogger.cpp,src/io/formats_gsdc.cpp,src/io/formats_nmea.cpp,src/io/formats_rtklib.cpp,src/io/formats_rtklibexplorer.cpp,src/io/formats_sensorlog.cpp,src/io/formats_sensorlogger.cpp"
-          "io:src/io/atomic_file.cpp,src/io/csv.cpp,src/io/csv_stream.cpp,src/io/csv_writer.cpp,src/io/formats_degrade.cpp,src/io/trip_formats.cpp,src/config.cpp"
-          "studies:src/studies/field.cpp,src/studies/frontend.cpp,src/studies/montecarlo.cpp,src/studies/outage.cpp,src/studies/trials.cpp"
-          "outputs:src/nav_output.cpp,src/batch.cpp,src/events.cpp,src/run.cpp,src/trip.cpp,src/input_check.cpp,src/dynamics_check.cpp")
-    string(REPLACE ":" ";" parts "${group_files}")
-    list(GET parts 0 group)
-    list(GET parts 1 files)
-    string(REPLACE "," ";" files "${files}")
-    list(TRANSFORM files PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/)
-    set_source_files_properties(${files} TARGET_DIRECTORY phonenav PROPERTIES UNITY_GROUP ${group})
-  endforeach()
+  set_source_files_properties(
+      src/io/formats_comma2k19.cpp src/io/formats_common.cpp src/io/formats_generic.cpp src/io/formats_gnsslogger.cpp
+      src/io/formats_gsdc.cpp src/io/formats_nmea.cpp src/io/formats_rtklib.cpp src/io/formats_rtklibexplorer.cpp
+      src/io/formats_sensorlog.cpp src/io/formats_sensorlogger.cpp
+      PROPERTIES UNITY_GROUP readers)
+  set_source_files_properties(
+      src/io/atomic_file.cpp src/io/csv.cpp src/io/csv_stream.cpp src/io/csv_writer.cpp src/io/formats_degrade.cpp
+      src/io/trip_formats.cpp src/config.cpp
+      PROPERTIES UNITY_GROUP io)
+  set_source_files_properties(
+      src/studies/field.cpp src/studies/frontend.cpp src/studies/montecarlo.cpp src/studies/outage.cpp
+      src/studies/trials.cpp
+      PROPERTIES UNITY_GROUP studies)
+  set_source_files_properties(
+      src/nav_output.cpp src/batch.cpp src/events.cpp src/run.cpp src/trip.cpp src/input_check.cpp
+      src/dynamics_check.cpp
+      PROPERTIES UNITY_GROUP outputs)
 endif()
 target_include_directories(phonenav PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_include_directories(phonenav SYSTEM PUBLIC ${GEOGRAPHICLIB_INCLUDE})
