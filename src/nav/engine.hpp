@@ -358,10 +358,9 @@ class Engine {
         // uncertainty is added to the noise and the update's residual refines them (update_lever_arm).
         auto m = models::nhc_lever_slip(f.x, gyro, slip_k_, nhc_sd);
         const bool est = cfg_.estimate_lever_arm && std::isfinite(record_time);
-        Eigen::Matrix2d J = Eigen::Matrix2d::Zero();  // columns: d h / d l_x, d h / d k
+        Eigen::Matrix2d J = Eigen::Matrix2d::Zero();
         if (cfg_.estimate_lever_arm) {
-          J.col(0) = models::nhc_lever_J_lx(f.x, gyro);
-          J.col(1) = models::nhc_slip_J_k(f.x, gyro);
+          J = lever_slip_J(f, gyro);
           m.R += J * P_lk_ * J.transpose();
         } else if (consider_now_) {
           m.R += consider_noise(f, gyro);
@@ -386,10 +385,16 @@ class Engine {
   /// (the factor 2 tau / dt of apply_pseudo_observations): a turn's unmodelled lateral velocity omega_z (l_x - k v_x^2) is one
   /// error for the whole turn, not a fresh one at every update.
   Eigen::Matrix2d consider_noise(const Filter<L>& f, const Vec3& gyro) const {
+    const Eigen::Matrix2d J = lever_slip_J(f, gyro);
+    return consider_scale_ * (J * P_lk_ * J.transpose());
+  }
+
+  /// J = [d h / d l_x, d h / d k] of the NHC at the rear axle (models::nhc_lever_J_lx, nhc_slip_J_k).
+  static Eigen::Matrix2d lever_slip_J(const Filter<L>& f, const Vec3& gyro) {
     Eigen::Matrix2d J;
     J.col(0) = models::nhc_lever_J_lx(f.x, gyro);
     J.col(1) = models::nhc_slip_J_k(f.x, gyro);
-    return consider_scale_ * (J * P_lk_ * J.transpose());
+    return J;
   }
 
   /// The forward lever arm l_x and the rear axle's side-slip k as a decoupled (Schmidt-style) two-parameter
