@@ -172,6 +172,7 @@ nlohmann::json summary_json(const NavSummary& s, const NavEpoch& last, const Fil
                {"time_offset_estimated", s.time_offset_estimated},
                {"time_offset_estimate_s", json_number(s.time_offset_estimate)},
                {"time_offset_pairs", s.time_offset_pairs},
+               {"time_offset_joint", s.time_offset_joint},
                {"time_offset_lookahead_s", json_number(s.time_offset_seed)},
                {"time_offset_lookahead_sd_s", json_number(s.time_offset_seed_sd)}};
   if (s.speed_samples > 0)
@@ -182,6 +183,11 @@ nlohmann::json summary_json(const NavSummary& s, const NavEpoch& last, const Fil
   j["lever_arm_sd_m"] = {json_number(s.lever_arm_x_sd), 0.0, 0.0};
   j["side_slip_deg_per_g"] = s.side_slip * 9.80665 / kDeg;
   j["side_slip_sd_deg_per_g"] = s.side_slip_sd * 9.80665 / kDeg;
+  // The course fit's (time_offset.hpp): mount-free, from the GNSS course and the gyro alone; reported, not used.
+  j["lever_arm_from_course"] = {{"x_m", json_number(s.course_lever_arm_x)},
+                                {"x_sd_m", json_number(s.course_lever_arm_x_sd)},
+                                {"side_slip_deg_per_g", json_number(s.course_side_slip * 9.80665 / kDeg)},
+                                {"side_slip_sd_deg_per_g", json_number(s.course_side_slip_sd * 9.80665 / kDeg)}};
   if (s.initialized) {
     j["final"] = {{"time", last.time},
                   {"status", status_name(last.status)},

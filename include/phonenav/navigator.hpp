@@ -124,6 +124,10 @@ struct NavSummary {
   double time_offset = 0.0, time_offset_estimate = kNaN, time_offset_sd = kNaN;
   bool time_offset_estimated = false;
   long time_offset_pairs = 0;
+  // Whether the estimate is the joint fit's (lever arm and slip free) or the restricted one's, and the joint fit's
+  // forward lever arm (m) and side-slip (rad per m/s^2) with their SDs (NaN: no joint fit yet).
+  bool time_offset_joint = false;
+  double course_lever_arm_x = kNaN, course_lever_arm_x_sd = kNaN, course_side_slip = kNaN, course_side_slip_sd = kNaN;
   // The offset found by the look-ahead before the filter started (merge_trip) and its SD; NaN: none.
   double time_offset_seed = kNaN, time_offset_seed_sd = kNaN;
   // The phone's lever arm from the NHC point (b frame, m) at the end, and the SD of its estimated forward component

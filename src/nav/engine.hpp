@@ -163,6 +163,13 @@ class Engine {
     s.time_offset_sd = toff.ready() ? toff.sd() : kNaN;
     s.time_offset_estimated = toff.ready();
     s.time_offset_pairs = toff.pairs();
+    s.time_offset_joint = toff.joint();
+    if (std::isfinite(toff.lever_arm_sd())) {
+      s.course_lever_arm_x = toff.lever_arm();
+      s.course_lever_arm_x_sd = toff.lever_arm_sd();
+      s.course_side_slip = toff.slip();
+      s.course_side_slip_sd = toff.slip_sd();
+    }
     if (cfg_.speed_estimate_scale && s.speed_samples > 0 && L::has_mount) {
       s.speed_scale = speed_scale_.scale();
       s.speed_scale_sd = speed_scale_.sd();
@@ -361,7 +368,7 @@ class Engine {
         Eigen::Matrix2d J = Eigen::Matrix2d::Zero();
         if (cfg_.estimate_lever_arm) {
           J = lever_slip_J(f, gyro);
-          m.R += J * P_lk_ * J.transpose();
+          m.R += consider_scale_ * (J * P_lk_ * J.transpose());
         } else if (consider_now_) {
           m.R += consider_noise(f, gyro);
         }

@@ -67,6 +67,9 @@ struct GnssOptions {
   double time_offset = 0.0;        // s: the configured offset (stamp minus the time the fix describes)
   bool estimate_time_offset = false;
   double time_offset_min = 0.0, time_offset_max = 0.0, time_offset_min_change = 0.0;  // s
+  // The offset's fit takes the phone's forward lever arm and the axle's side-slip (time_offset.hpp) under the
+  // NHC's priors: pseudo.lever_arm_x_m +- lever_arm_sd_m, 0 +- side_slip_sd_deg_per_g.
+  double lever_prior_m = 0.0, lever_prior_sd_m = 2.0, slip_prior_sd = 5.0 * kDeg / 9.80665;
 
   static GnssOptions from(const FilterConfig& c) {
     GnssOptions o;
@@ -84,6 +87,9 @@ struct GnssOptions {
     o.time_offset_min = c.gnss_time_offset_min;
     o.time_offset_max = c.gnss_time_offset_max;
     o.time_offset_min_change = c.gnss_time_offset_min_change;
+    o.lever_prior_m = c.lever_arm_b.x();
+    o.lever_prior_sd_m = c.lever_arm_sd0;
+    o.slip_prior_sd = c.side_slip_sd0;
     return o;
   }
 };
@@ -121,6 +127,9 @@ inline TimeOffsetOptions time_offset_options_from(const GnssOptions& o) {
   // 50 pairs (a minute of turning at 1 Hz): at 30 the RTK drive's first estimates were 0.22 +- 0.06 s and
   // 0.16 +- 0.09 s against the 0.10-0.15 s of the whole drive.
   to.min_pairs = 50;
+  to.lever_prior_m = o.lever_prior_m;
+  to.lever_prior_sd_m = o.lever_prior_sd_m;
+  to.slip_prior_sd = o.slip_prior_sd;
   return to;
 }
 
