@@ -118,12 +118,11 @@ FilterConfig estimating_config() {
 
 }  // namespace
 
-// Latencies 0-2 s: estimated within kTol. The issue asked for 0.05 s; with the lever arm and the slip in the fit
-// (as a real phone needs: ALeverArmAndSlipDoNotBiasTheOffset) the estimate's SD on these 10-minute drives is
-// 0.03-0.06 s, and seed 2 is 0.06 s off. The vehicle yaw within 2 x the on-time drive's (+0.1 deg) for fixes up
+// Latencies 0-2 s: estimated within 0.05 s (these drives' phone sits on the axle: the restricted fit stands, the
+// likelihood-ratio test finding no lever arm; the joint fit alone was 0.06 s off on seed 2). The vehicle yaw within 2 x the on-time drive's (+0.1 deg) for fixes up
 // to 1 s late (the issue's target is 1.2 x up to 2 s: not met, docs/conventions.md "The GNSS time offset"). With the
 // offset not estimated (the behaviour before) fixes 1 s late lost seed 1 (105 deg RMS) and doubled seed 2's error.
-constexpr double kTol = 0.08;  // s
+constexpr double kTol = 0.05;  // s
 TEST(TimeOffset, NavigatorEstimatesAndAppliesTheLatency) {
   const int seeds = test_support::scaled(3, 1);
   for (int seed = 1; seed <= seeds; ++seed) {
