@@ -22,16 +22,25 @@ Vec3 omega_et_t(double lat, double h, const Vec3& v_t, const Radii& R) {
   return {v_t.y() / re, -v_t.x() / rn, -v_t.y() * std::tan(lat) / re};
 }
 
-Vec3 gravity_t(double lat, double h) {
+namespace {
+/// The down component at sin(lat) = s; one function for gravity_t and gravity_down, so the two give the same bits.
+[[gnu::noinline]] double gravity_down_at(double s, double h) {
   // Somigliana normal gravity on the ellipsoid, then the standard second-order free-air correction
   // (Groves eq. 2.134, 2.139, 2.140). Error vs GeographicLib well below 1e-5 m/s^2 for |h| < 10 km.
   constexpr double ge = 9.7803253359, k = 0.00193185265241, m = 0.00344978650684;
-  const double s = std::sin(lat), s2 = s * s;
+  const double s2 = s * s;
   const double g0 = ge * (1.0 + k * s2) / std::sqrt(1.0 - kE2 * s2);
-  const double gd = g0 * (1.0 - 2.0 / kA * (1.0 + kF + m - 2.0 * kF * s2) * h + 3.0 * h * h / (kA * kA));
+  return g0 * (1.0 - 2.0 / kA * (1.0 + kF + m - 2.0 * kF * s2) * h + 3.0 * h * h / (kA * kA));
+}
+}  // namespace
+
+Vec3 gravity_t(double lat, double h) {
+  const double gd = gravity_down_at(std::sin(lat), h);
   const double gn = -8.08e-9 * h * std::sin(2.0 * lat);
   return {gn, 0.0, gd};
 }
+
+double gravity_down(double lat, double h) { return gravity_down_at(std::sin(lat), h); }
 
 Vec3 gravity_t_geographiclib(double lat, double h) {
   const GeographicLib::NormalGravity& grav = GeographicLib::NormalGravity::WGS84();

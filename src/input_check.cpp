@@ -6,6 +6,7 @@
 #include "phonenav/so3.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 
@@ -13,10 +14,32 @@ namespace phonenav {
 
 namespace {
 constexpr int kBinsPerDecade = 8;
-int gyro_bin(double w) {
-  if (!(w > 1e-4)) return 0;
+int gyro_bin_exact(double w) {
   const int b = static_cast<int>(std::floor((std::log10(w) + 4.0) * kBinsPerDecade));
   return std::clamp(b, 0, 63);
+}
+/// The bins' lower edges 10^(b / kBinsPerDecade - 4), b = 0..64.
+const std::array<double, 65>& gyro_edges() {
+  static const std::array<double, 65> e = [] {
+    std::array<double, 65> a{};
+    for (int b = 0; b <= 64; ++b) a[static_cast<std::size_t>(b)] = std::pow(10.0, static_cast<double>(b) / kBinsPerDecade - 4.0);
+    return a;
+  }();
+  return e;
+}
+/// gyro_bin_exact(w) without a log10 per sample: the bin from the edges, the same as the log10's wherever w is
+/// more than 1e-9 (relative) from an edge: there floor's argument is more than 3e-9 from an integer, far above
+/// log10's few ulp of error. Closer, the log10 decides. `last` (the previous sample's e index) is tried first:
+/// consecutive samples mostly share a bin.
+int gyro_bin(double w, std::size_t& last) {
+  if (!(w > 1e-4)) return 0;
+  const auto& e = gyro_edges();
+  std::size_t i = last;  // wanted: e[i-1] <= w < e[i]
+  if (!(i >= 1 && i < e.size() && e[i - 1] <= w && w < e[i]))
+    i = static_cast<std::size_t>(std::upper_bound(e.begin(), e.end(), w) - e.begin());
+  last = i;
+  if (i == 0 || i == e.size() || w - e[i - 1] <= 1e-9 * w || e[i] - w <= 1e-9 * w) return gyro_bin_exact(w);
+  return static_cast<int>(i) - 1;
 }
 double bin_upper(int b) { return std::pow(10.0, static_cast<double>(b + 1) / kBinsPerDecade - 4.0); }
 
@@ -60,7 +83,12 @@ void InputCheck::axis_add(Axis& a, double v, double t) {
 }
 
 bool InputCheck::plausible(const ImuSample& s) {
-  if (s.f_is_s.norm() <= opt_.imu_max_acc_mps2 && s.omega_is_s.norm() <= opt_.imu_max_gyro_rad_s) return true;
+  // The norms are kept for add_imu, which usually gets the same sample next.
+  norm_f_ = s.f_is_s;
+  norm_w_ = s.omega_is_s;
+  f_norm_ = s.f_is_s.norm();
+  w_norm_ = s.omega_is_s.norm();
+  if (f_norm_ <= opt_.imu_max_acc_mps2 && w_norm_ <= opt_.imu_max_gyro_rad_s) return true;
   if (implausible_++ == 0) implausible_t_ = s.time;
   return false;
 }
@@ -88,7 +116,8 @@ void InputCheck::add_imu(const ImuSample& s) {
   have_prev_ = true;
   prev_t_ = s.time;
   ++n_;
-  acc_sum_ += s.f_is_s.norm();
+  const bool same = s.f_is_s == norm_f_ && s.omega_is_s == norm_w_;  // plausible()'s sample: its norms
+  acc_sum_ += same ? f_norm_ : s.f_is_s.norm();
   acc_vec_sum_ += s.f_is_s;
   // The accelerometer's up: its specific force averaged over ~20 s (the car's own accelerations average out).
   const double a = n_ == 1 ? 1.0 : std::clamp(dt / 20.0, 0.0, 1.0);
@@ -96,9 +125,9 @@ void InputCheck::add_imu(const ImuSample& s) {
   int_f_ += s.f_is_s;
   int_w_ += s.omega_is_s;
   ++int_n_;
-  const double w = s.omega_is_s.norm();
+  const double w = same ? w_norm_ : s.omega_is_s.norm();
   gyro_sq_sum_ += w * w;
-  ++gyro_hist_[static_cast<std::size_t>(gyro_bin(w))];
+  ++gyro_hist_[static_cast<std::size_t>(gyro_bin(w, gyro_edge_))];
   for (int k = 0; k < 3; ++k) {
     axis_add(axes_[static_cast<std::size_t>(k)], s.f_is_s(k), s.time);
     axis_add(axes_[static_cast<std::size_t>(3 + k)], s.omega_is_s(k), s.time);

@@ -11,6 +11,7 @@
 #include <GeographicLib/NormalGravity.hpp>
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <random>
 #include <sstream>
 #include <vector>
@@ -392,6 +393,17 @@ TEST(Earth, NedOffsetAgreesWithExactForOneKilometre) {
       const double rel = (earth::ned_offset(o, p) - earth::ned_exact(o, p)).norm() / dr.norm();
       EXPECT_LT(rel, dist * 1e-6) << "lat " << o.lat / kDeg << " dist " << dist;  // 1e-3 at 1 km, 1e-4 at 100 m
     }
+  }
+}
+
+TEST(Earth, GravityDownIsGravityTsDownComponent) {
+  // The same bits (one function computes both): the handling detector uses gravity_down per epoch.
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> lat(-1.6, 1.6), h(-500.0, 9000.0);
+  for (int i = 0; i < 100000; ++i) {
+    const double la = lat(rng), hh = i % 3 ? h(rng) : std::round(h(rng));
+    const double a = earth::gravity_t(la, hh).z(), b = earth::gravity_down(la, hh);
+    ASSERT_EQ(std::memcmp(&a, &b, sizeof a), 0) << la << " " << hh;
   }
 }
 

@@ -2,10 +2,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <deque>
 #include <random>
 
 #include "nav/stationary_detector.hpp"
 #include "phonenav/config.hpp"
+#include "phonenav/ring_buffer.hpp"
 
 using namespace phonenav;
 using phonenav::nav::StationaryDetector;
@@ -53,6 +55,39 @@ std::pair<bool, int> feed(StationaryDetector& d, const StationaryInputs& in, dou
 
 const auto kGravity = [](double) { return Vec3(0.0, 0.0, -kG); };
 const auto kNoRate = [](double) { return Vec3::Zero(); };
+
+// The detectors' window (phonenav/ring_buffer.hpp) against std::deque: pushes and pops in bursts across several
+// growths and wrap-arounds, indexing, front/back, iteration and clear.
+TEST(RingBuffer, BehavesAsADeque) {
+  phonenav::RingBuffer<std::pair<double, int>> r;
+  std::deque<std::pair<double, int>> d;
+  std::mt19937 rng(5);
+  for (int step = 0; step < 20000; ++step) {
+    const int push = static_cast<int>(rng() % 7), pop = static_cast<int>(rng() % 7);
+    for (int k = 0; k < push; ++k) {
+      r.push_back({step * 0.5, k});
+      d.emplace_back(step * 0.5, k);
+    }
+    for (int k = 0; k < pop && !d.empty(); ++k) {
+      r.pop_front();
+      d.pop_front();
+    }
+    if (step % 5000 == 4999) {
+      r.clear();
+      d.clear();
+    }
+    ASSERT_EQ(r.size(), d.size());
+    ASSERT_EQ(r.empty(), d.empty());
+    if (d.empty()) continue;
+    ASSERT_EQ(r.front(), d.front());
+    ASSERT_EQ(r.back(), d.back());
+    const std::size_t i = rng() % d.size();
+    ASSERT_EQ(r[i], d[i]);
+    std::size_t n = 0;
+    for (const auto& x : r) ASSERT_EQ(x, d[n++]);
+    ASSERT_EQ(n, d.size());
+  }
+}
 
 }  // namespace
 

@@ -41,6 +41,8 @@ Vec3 omega_et_t(double lat, double h, const Vec3& v_t, const Radii& R);
 /// WGS-84 normal gravity (gravitation plus centrifugal) in NED, m/s^2. Fast closed form
 /// (Somigliana with second-order height terms, matching GeographicLib to < 1e-6 m/s^2 below 10 km).
 Vec3 gravity_t(double lat, double h);
+/// gravity_t(lat, h).z() (the same bits), without the north component's sine.
+double gravity_down(double lat, double h);
 
 /// The same via GeographicLib::NormalGravity (the reference used by tests and by the simulator).
 Vec3 gravity_t_geographiclib(double lat, double h);

@@ -113,9 +113,12 @@ class InputCheck {
   std::size_t n_ = 0;
   std::size_t implausible_ = 0;
   double implausible_t_ = kNaN;
+  Vec3 norm_f_ = Vec3::Constant(kNaN), norm_w_ = Vec3::Constant(kNaN);  // plausible()'s last sample
+  double f_norm_ = kNaN, w_norm_ = kNaN;                                 // and its norms
   double acc_sum_ = 0.0, gyro_sq_sum_ = 0.0;
   // Median of |gyro| via a coarse histogram (log-spaced bins, 1e-4 .. 1e4 rad/s).
   std::array<std::size_t, 64> gyro_hist_{};
+  std::size_t gyro_edge_ = 0;  // the last sample's bin edge index (input_check.cpp, gyro_bin)
   std::array<Axis, 6> axes_{};
   bool have_prev_ = false;
   double prev_t_ = 0.0, first_t_ = kNaN;

@@ -22,6 +22,7 @@
 #include <deque>
 #include <utility>
 
+#include "phonenav/ring_buffer.hpp"
 #include "phonenav/so3.hpp"
 #include "phonenav/types.hpp"
 
@@ -59,7 +60,7 @@ class RelativeYaw {
  private:
   RelativeYawOptions opt_;
   double psi_ = 0.0;
-  std::deque<std::pair<double, double>> psi_hist_;  // (t, psi_s) over steady_s
+  RingBuffer<std::pair<double, double>> psi_hist_;  // (t, psi_s) over steady_s (every IMU sample)
   std::deque<std::pair<double, double>> courses_;   // (t, course) over steady_s
   std::deque<std::pair<double, double>> steady_;    // (t, r) over horizon_s
   double dev_ = 0.0, ref_t_ = kNaN;

@@ -25,6 +25,7 @@
 #include "phonenav/filter.hpp"
 #include "phonenav/navigator.hpp"
 #include "phonenav/relative_yaw.hpp"
+#include "phonenav/ring_buffer.hpp"
 #include "phonenav/so3.hpp"
 
 namespace phonenav::nav {
@@ -115,22 +116,20 @@ class HandlingDetector {
       return;
     }
     const Filter<L>& fb = hyps[best].f;
-    // Snapshots of every hypothesis' vehicle attitude every 0.25 s, kept 1.5 s: the attitude from before the
-    // phone started to move (the detector fires a little after).
+    // Snapshots of every hypothesis' filter every 0.25 s, kept 1.5 s: the vehicle attitude from before the
+    // phone started to move (the detector fires a little after). The filters are copied as they are; the
+    // attitudes and their covariances (a propagation of the deferred span each) are derived from the oldest
+    // only when an event starts (start()). The oldest snapshot's storage is reused.
     if (!handling_ && (snaps_.empty() || s.time - snaps_.back().t >= 0.25)) {
       Snapshot sn;
-      sn.t = s.time;
-      for (const auto& h : hyps) {
-        Mat3 C, P;
-        vehicle_attitude(h.f, C, P);
-        sn.C_t_b.push_back(C);
-        sn.P_tb.push_back(P);
-        sn.C_t_s.push_back(h.f.x.nav.C_t_s);
-        const Vec3& v = h.f.x.nav.v_ts_t;
-        sn.course.push_back(v.head<2>().norm() >= opt_.min_speed ? std::atan2(v.y(), v.x()) : kNaN);
+      if (snaps_.size() >= 7) {
+        sn = std::move(snaps_.front());
+        snaps_.pop_front();
       }
+      sn.t = s.time;
+      sn.f.clear();
+      for (const auto& h : hyps) sn.f.push_back(h.f);
       snaps_.push_back(std::move(sn));
-      while (snaps_.size() > 7) snaps_.pop_front();
     }
     const Vec3 w_t = fb.x.nav.C_t_s * (s.omega_is_s - fb.x.b_g);
     const Vec3 f_t = fb.x.nav.C_t_s * (s.f_is_s - fb.x.b_a);
@@ -188,16 +187,25 @@ class HandlingDetector {
     const double fwd = mount_converged ? forward_change(s.time, fb, offset_sd) : 0.0;
     const int n1 = det_n1_, n0 = det_n0_;
     const Vec3 w1 = det_w1_ / n1, f1 = det_f1_ / n1, w0 = det_w0_;
-    const double g = earth::gravity_t(fb.x.nav.lat, fb.x.nav.h).z();
+    const double g = earth::gravity_down(fb.x.nav.lat, fb.x.nav.h);
     const double rate_h = w1.head<2>().norm(), rate_v = std::abs(w1.z());
     const double acc_v = std::abs(f1.z() + g), acc_h = f1.head<2>().norm();
     const double yaw_acc = n0 > 0 ? std::abs(w1.z() - w0.z() / n0) / T : 0.0;
     // Thresholds above the sensor noise of the averages: 3 SDs of the white noise of one sample (the configured
     // random walks over this dt) over the n1 averaged samples.
-    const double sw = 3.0 * opt_.gyro_arw / std::sqrt(dt * n1), sf = 3.0 * opt_.acc_vrw / std::sqrt(dt * n1);
-    const double swd = n0 > 0 ? 3.0 * opt_.gyro_arw / std::sqrt(dt) * std::sqrt(1.0 / n1 + 1.0 / n0) / T : 0.0;
+    // They depend on dt and the window counts only: computed again when one of them changes (the same values).
+    if (!(dt == thr_dt_ && n1 == thr_n1_ && n0 == thr_n0_)) {
+      thr_dt_ = dt;
+      thr_n1_ = n1;
+      thr_n0_ = n0;
+      thr_sw_ = 3.0 * opt_.gyro_arw / std::sqrt(dt * n1);
+      thr_sf_ = 3.0 * opt_.acc_vrw / std::sqrt(dt * n1);
+      thr_swd_ = n0 > 0 ? 3.0 * opt_.gyro_arw / std::sqrt(dt) * std::sqrt(1.0 / n1 + 1.0 / n0) / T : 0.0;
+    }
+    const double sw = thr_sw_, sf = thr_sf_, swd = thr_swd_;
     const char* trig = nullptr;
-    const double tilt_thr = opt_.rate_h * T + 3.0 * opt_.gyro_arw * std::sqrt(4.0 * T);
+    if (!std::isfinite(tilt_thr_)) tilt_thr_ = opt_.rate_h * T + 3.0 * opt_.gyro_arw * std::sqrt(4.0 * T);
+    const double tilt_thr = tilt_thr_;
     double trig_window = T;  // the averaging window of the test that fired
     // The IMU's own tests (a car's rates are bounded) only where the car is slow: at speed its own rotation is not
     // bounded tightly enough (the paper's trajectory rolls at 26 deg/s and yaws at 200 deg/s), and there the
@@ -283,8 +291,12 @@ class HandlingDetector {
       fwd_hist_.push_back({t, sp >= opt_.forward_speed ? Vec3(f.x.nav.C_t_s.transpose() * v / sp)
                                                           : Vec3::Constant(kNaN), sd,
                            sp >= opt_.forward_speed ? course : kNaN});
+      fwd_angle_valid_ = false;
     }
-    while (fwd_hist_.size() > 1 && fwd_hist_[1].t <= t - opt_.forward_lag_s) fwd_hist_.pop_front();
+    while (fwd_hist_.size() > 1 && fwd_hist_[1].t <= t - opt_.forward_lag_s) {
+      fwd_hist_.pop_front();
+      fwd_angle_valid_ = false;
+    }
     const FwdSample& a = fwd_hist_.front();
     const FwdSample& b = fwd_hist_.back();
     if (t - a.t < opt_.forward_lag_s - 1e-9 || !a.u.allFinite() || !b.u.allFinite()) return 0.0;
@@ -292,7 +304,12 @@ class HandlingDetector {
     // then points backwards along the same axis, 180 deg from before, with the phone fixed). Seen: fixes 2 s late,
     // the offset not yet known, the filter's velocity reversed as the car started off and `forward` fired.
     if (fwd_slow_t_ >= a.t) return 0.0;
-    return std::acos(std::clamp(a.u.dot(b.u), -1.0, 1.0)) - 3.0 * std::max(a.sd, b.sd);
+    // A function of the window's two ends alone, which change every 0.1 s: kept until they do.
+    if (!fwd_angle_valid_) {
+      fwd_angle_ = std::acos(std::clamp(a.u.dot(b.u), -1.0, 1.0)) - 3.0 * std::max(a.sd, b.sd);
+      fwd_angle_valid_ = true;
+    }
+    return fwd_angle_;
   }
 
   void start(const char* trigger, double t, double onset, const std::vector<Hypothesis<L>>& hyps) {
@@ -303,6 +320,7 @@ class HandlingDetector {
     hd_dist_ = 0.0;
     rel_yaw_.reset();
     fwd_hist_.clear();
+    fwd_angle_valid_ = false;
     // The oldest snapshot (about 1.5 s before detection) holds the vehicle attitude before the phone moved.
     pre_C_t_b_.clear();
     pre_P_tb_.clear();
@@ -310,11 +328,16 @@ class HandlingDetector {
     pre_course_.clear();
     // The relative-yaw test fires after the phone turned, at some time since its reference: the snapshots may
     // already hold the turned phone, so none is taken (the re-estimation waits for a velocity).
-    if (!snaps_.empty() && snaps_.front().C_t_b.size() == hyps.size() && std::string(trigger) != "relative_yaw") {
-      pre_C_t_b_ = snaps_.front().C_t_b;
-      pre_P_tb_ = snaps_.front().P_tb;
-      pre_C_t_s_ = snaps_.front().C_t_s;
-      pre_course_ = snaps_.front().course;
+    if (!snaps_.empty() && snaps_.front().f.size() == hyps.size() && std::string(trigger) != "relative_yaw") {
+      for (const Filter<L>& f : snaps_.front().f) {
+        Mat3 C, P;
+        vehicle_attitude(f, C, P);
+        pre_C_t_b_.push_back(C);
+        pre_P_tb_.push_back(P);
+        pre_C_t_s_.push_back(f.x.nav.C_t_s);
+        const Vec3& v = f.x.nav.v_ts_t;
+        pre_course_.push_back(v.head<2>().norm() >= opt_.min_speed ? std::atan2(v.y(), v.x()) : kNaN);
+      }
     }
     snaps_.clear();
     ++events_;
@@ -396,6 +419,7 @@ class HandlingDetector {
     quiet_since_ = kNaN;
     rel_yaw_.reset();
     fwd_hist_.clear();
+    fwd_angle_valid_ = false;
     tilt_.clear();
     tilt_sum_.setZero();
   }
@@ -419,8 +443,7 @@ class HandlingDetector {
   };
   struct Snapshot {
     double t = 0.0;
-    std::vector<Mat3> C_t_b, P_tb, C_t_s;
-    std::vector<double> course;  // of the estimated velocity (NaN below init.min_speed_mps)
+    std::vector<Filter<L>> f;  // every hypothesis' filter at t
   };
   struct FwdSample {
     double t;
@@ -430,15 +453,20 @@ class HandlingDetector {
   };
 
   HandlingOptions opt_;
-  std::deque<DetSample> det_;
+  RingBuffer<DetSample> det_;
   Vec3 det_w1_ = Vec3::Zero(), det_f1_ = Vec3::Zero(), det_w0_ = Vec3::Zero();  // sums, see update
   int det_n1_ = 0, det_n0_ = 0;  // det_[0, n0) are older than T, det_[n0, n0 + n1) within T
   int det_since_exact_ = 0;
-  std::deque<std::pair<double, Eigen::Vector2d>> tilt_;  // (time, horizontal rotation increment) over 4 windows
+  double thr_dt_ = kNaN, thr_sw_ = 0.0, thr_sf_ = 0.0, thr_swd_ = 0.0;  // update's noise thresholds for
+  int thr_n1_ = -1, thr_n0_ = -1;                                      // (dt, n1, n0)
+  double tilt_thr_ = kNaN;  // the accumulated tilt's threshold (a constant of the options)
+  RingBuffer<std::pair<double, Eigen::Vector2d>> tilt_;  // (time, horizontal rotation increment) over 4 windows
   Eigen::Vector2d tilt_sum_ = Eigen::Vector2d::Zero();
   double det_first_t_ = kNaN, tilt_first_t_ = kNaN;  // the first sample of det_ and of tilt_ (windows full)
   RelativeYaw rel_yaw_;  // the phone's rotation about the vertical relative to the car's course
-  std::deque<FwdSample> fwd_hist_;  // every 0.1 s (forward_change)
+  RingBuffer<FwdSample> fwd_hist_;  // every 0.1 s (forward_change)
+  double fwd_angle_ = 0.0;          // forward_change's angle between fwd_hist_'s ends, valid while
+  bool fwd_angle_valid_ = false;    // fwd_hist_ is unchanged
   double fwd_slow_t_ = -std::numeric_limits<double>::infinity();  // the last sample below forward_speed
   std::deque<Snapshot> snaps_;
   std::vector<Mat3> pre_C_t_b_, pre_P_tb_, pre_C_t_s_;

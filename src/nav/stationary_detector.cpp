@@ -30,14 +30,18 @@ bool StationaryDetector::update(const ImuSample& s, const StationaryInputs& in) 
   if (!opt_.enabled || in.handling || win_.size() < 3 || win_.back().time - win_.front().time < 0.9 * opt_.window_s)
     return stationary_;
   const double n = static_cast<double>(win_.size());
-  const Vec3 mf = ref_f_ + s1f_ / n, mw = ref_w_ + s1w_ / n;
+  // The tests in turn, each computed only when the ones before it pass (a driving car fails the first).
   const Vec3 vf = (s2f_ - s1f_.cwiseAbs2() / n).cwiseMax(0.0);
+  const double sf = std::sqrt(vf.maxCoeff() / (n - 1.0));
+  if (!(sf < opt_.acc_sd)) return stationary_;
   const Vec3 vw = (s2w_ - s1w_.cwiseAbs2() / n).cwiseMax(0.0);
-  const double sf = std::sqrt(vf.maxCoeff() / (n - 1.0)), sw = std::sqrt(vw.maxCoeff() / (n - 1.0));
+  const double sw = std::sqrt(vw.maxCoeff() / (n - 1.0));
+  if (!(sw < opt_.gyro_sd)) return stationary_;
+  const Vec3 mf = ref_f_ + s1f_ / n, mw = ref_w_ + s1w_ / n;
   // The newest sample must fit too, so that the car driving off ends the standstill at once.
   const bool now = ((s.f_is_s - mf).cwiseAbs().maxCoeff() < 4.0 * opt_.acc_sd) &&
                    ((s.omega_is_s - mw).cwiseAbs().maxCoeff() < 4.0 * opt_.gyro_sd);
-  if (!(sf < opt_.acc_sd && sw < opt_.gyro_sd && now)) return stationary_;
+  if (!now) return stationary_;
   // A quiet window is not yet a standstill: the last second of a smooth braking to a stop is a nearly constant
   // specific force too (seen: the detector fired at 0.36 m/s while decelerating at 1.6 m/s^2; the zero-velocity
   // updates then tilted the attitude by 0.3 deg, which in a GNSS outage doubled the drift). At rest the mean

@@ -7,9 +7,9 @@
 #pragma once
 
 #include <cstddef>
-#include <deque>
 
 #include "phonenav/config.hpp"
+#include "phonenav/ring_buffer.hpp"
 #include "phonenav/types.hpp"
 
 namespace phonenav::nav {
@@ -52,7 +52,7 @@ class StationaryDetector {
   void recompute();
 
   StationaryOptions opt_;
-  std::deque<ImuSample> win_;
+  RingBuffer<ImuSample> win_;
   Vec3 ref_f_ = Vec3::Zero(), ref_w_ = Vec3::Zero();  // add's reference
   Vec3 s1f_ = Vec3::Zero(), s2f_ = Vec3::Zero(), s1w_ = Vec3::Zero(), s2w_ = Vec3::Zero();
   std::size_t since_exact_ = 0;
