@@ -189,6 +189,43 @@ TEST(FilterAccuracy, LeverArmAndSideSlipKeepTheSdsHonest) {
   EXPECT_LE(mean, hi);
 }
 
+// The forward lever arm estimated (pseudo.estimate_lever_arm) on drives with a lever arm of 0.5-2.5 m and side-slip
+// of 2-6 deg/g, fixes on time, 16 seeds (PHONENAV_TEST_SCALE: fewer, at least 6): the reported SD is honest, the
+// z-scores' RMS below 2 (it was 5 before the SD counted the NHC residuals' correlation: docs/conventions.md,
+// "Lever arm"), and the estimate is better than the prior (median error below 0.4 m; the 0.3 m is not met).
+TEST(FilterAccuracy, LeverArmEstimateSdIsHonest) {
+  const int kSeeds = phonenav::test_support::scaled(16, 6);
+  std::vector<double> err(kSeeds), z(kSeeds);
+  parallel_for(kSeeds, [&](int i) {
+    sim::Scenario sc = sim::default_scenario();
+    sc.lever_arm_x_range_m = std::array<double, 2>{0.5, 2.5};
+    sc.lever_arm_y_range_m = std::array<double, 2>{-0.4, 0.4};
+    sc.lever_arm_z_range_m = std::array<double, 2>{-0.8, -0.1};
+    sc.side_slip_range_deg_per_g = std::array<double, 2>{2.0, 6.0};
+    const std::uint64_t seed = 9300 + static_cast<std::uint64_t>(i);
+    const sim::Scenario one = sim::realize(sc, seed);
+    const sim::SimOutput s = sim::simulate(one, seed);
+    FilterConfig cfg = default_config();
+    cfg.estimate_lever_arm = true;
+    const RunResult r = run_filter(s.imu, s.gnss, cfg);
+    err[i] = r.summary.lever_arm_b.x() - one.lever_arm_m[0];
+    z[i] = err[i] / r.summary.lever_arm_x_sd;
+  });
+  double z2 = 0.0;
+  std::vector<double> a;
+  for (int i = 0; i < kSeeds; ++i) {
+    std::printf("seed %d: lever arm error %+.2f m, z %+.2f\n", 9300 + i, err[i], z[i]);
+    z2 += z[i] * z[i];
+    a.push_back(std::abs(err[i]));
+  }
+  std::sort(a.begin(), a.end());
+  const double zrms = std::sqrt(z2 / kSeeds), med = a[a.size() / 2];
+  std::printf("lever arm: median |error| %.2f m, z RMS %.2f\n", med, zrms);
+  EXPECT_LT(zrms, 2.0);
+  EXPECT_GT(zrms, 0.25);  // and not so wide as to say nothing (0.47 on these seeds)
+  EXPECT_LT(med, 0.4);
+}
+
 // Fixes stamped late (a fused phone location describes the car up to 2 s before its stamp), the default
 // configuration, latencies spread over (0, 2] s, 20 seeds (PHONENAV_TEST_SCALE: fewer, at least 6), each drive also
 // run with the fixes on time. Twice: plain late fixes (the offset estimate within 0.05 s of the latency), and as a

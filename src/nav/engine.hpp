@@ -176,9 +176,14 @@ class Engine {
       s.speed_scale_fixes = speed_scale_.used();
     }
     if (best >= 0) s.lever_arm_b = hyps[best].f.x.l_b;
-    s.lever_arm_x_sd = cfg_.estimate_lever_arm ? std::sqrt(P_lk_(0, 0)) : 0.0;
+    // The decoupled estimate counts every 20 Hz NHC residual as news, but a turn's residuals are one error over the
+    // NHC's correlation time: its information is over-counted by the factor 2 tau / dt the NHC's noise carries, and
+    // so its SDs are reported widened by the square root of it (simulated drives: z-score RMS 5-8 before, ~1 after;
+    // docs/conventions.md "Lever arm"). P_lk itself is kept: counted honestly, the estimate hardly leaves its prior.
+    const double over = std::sqrt(consider_scale_);  // the last pseudo epoch's 2 tau / dt (at least 1)
+    s.lever_arm_x_sd = cfg_.estimate_lever_arm ? over * std::sqrt(P_lk_(0, 0)) : 0.0;
     s.side_slip = slip_k_;
-    s.side_slip_sd = cfg_.estimate_lever_arm ? std::sqrt(P_lk_(1, 1)) : 0.0;
+    s.side_slip_sd = cfg_.estimate_lever_arm ? over * std::sqrt(P_lk_(1, 1)) : 0.0;
     // A bank that never settled: its weights now.
     if (bank_.running() && s.bank.final_weights.empty()) s.bank.final_weights = bank_.weights();
     return s;
