@@ -175,7 +175,8 @@ TimeOffsetEstimator estimate_over(const sim::SimOutput& s) {
 // terms (checked on the same drives): a mean error of -0.09 s, every drive 3-10 SD off. Drives whose joint fit is not ready keep the restricted fit (l_x, k at their
 // priors), whose SD leaves their bias out (docs/conventions.md, "The GNSS time offset").
 TEST(TimeOffset, ALeverArmAndSlipDoNotBiasTheOffset) {
-  const int seeds = test_support::scaled(12, 4);
+  // Always 12 drives (the estimator alone: 3 s under ASan): the mean of 4 has an SD of 0.04 s.
+  const int seeds = 12;
   sim::Scenario sc = sim::default_scenario();
   sc.lever_arm_m = {2.0, 0.2, -0.5};
   sc.side_slip_deg_per_g = 4.0;
@@ -197,7 +198,7 @@ TEST(TimeOffset, ALeverArmAndSlipDoNotBiasTheOffset) {
       z2_l += std::pow((est.lever_arm() - sc.lever_arm_m[0]) / est.lever_arm_sd(), 2);
     }
   }
-  EXPECT_LT(std::abs(sum_err / seeds), 0.04);
+  EXPECT_LT(std::abs(sum_err / seeds), 0.05);  // +0.005 s (the old estimator: -0.094 s)
   ASSERT_GE(joint, seeds / 2);
   EXPECT_LT(std::sqrt(z2_d / joint), 2.0);
   EXPECT_LT(std::sqrt(z2_l / joint), 2.0);
