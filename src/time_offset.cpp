@@ -89,14 +89,16 @@ void TimeOffsetEstimator::Sums::reset(std::size_t cells) {
   n = w = c = cc = t0 = 0.0;
 }
 
+void TimeOffsetEstimator::Sums::add_centred(std::size_t j, Mat5& A, Vec5& z) const {
+  if (n < 2.0) return;
+  A += xx[j] - x[j] * x[j].transpose() / w;
+  z += xc[j] - x[j] * (c / w);
+}
+
 void TimeOffsetEstimator::close_segment() {
-  // The segment's rows centred on their means (its intercept eliminated): xx - x x^T / n, xc - x c / n, cc - c^2/n.
   if (open_.n >= 2.0) {
-    for (std::size_t j = 0; j < grid_.size(); ++j) {
-      M_[j] += open_.xx[j] - open_.x[j] * open_.x[j].transpose() / open_.w;
-      z_[j] += open_.xc[j] - open_.x[j] * (open_.c / open_.w);
-    }
-    scc_ += open_.cc - open_.c * open_.c / open_.w;
+    for (std::size_t j = 0; j < grid_.size(); ++j) open_.add_centred(j, M_[j], z_[j]);
+    scc_ += open_.centred_cc();
     segs_ += 1.0;
   }
   open_.reset(grid_.size());
@@ -217,27 +219,18 @@ void TimeOffsetEstimator::refit() {
   Vec4 lam = Vec4::Zero(), th0 = Vec4::Zero();
   th0(2) = o_.lever_prior_m;
   th0(3) = o_.slip_prior;
-  // The closed segments' sums and the open one's, centred.
-  const double on = open_.n, ow = open_.w;
-  const double scc = on >= 2.0 ? scc_ + open_.cc - open_.c * open_.c / ow : scc_;
-  const double segs = segs_ + (on >= 2.0 ? 1.0 : 0.0);
+  // The closed segments' sums and the open one's, centred: once per cell for both fits and the linearized SDs.
+  const double scc = open_.n >= 2.0 ? scc_ + open_.cc - open_.c * open_.c / open_.w : scc_;
+  const double segs = segs_ + (open_.n >= 2.0 ? 1.0 : 0.0);
   const double rows = static_cast<double>(n_);
-  const auto normal5 = [&](int j, Mat5& A, Vec5& z) {
-    A = M_[j];
-    z = z_[j];
-    if (on >= 2.0) {
-      A += open_.xx[j] - open_.x[j] * open_.x[j].transpose() / ow;
-      z += open_.xc[j] - open_.x[j] * (open_.c / ow);
-    }
-    A = A.selfadjointView<Eigen::Lower>();
-  };
-  const auto normal = [&](int j, Mat4& A, Vec4& z) {
-    Mat5 A5;
-    Vec5 z5;
-    normal5(j, A5, z5);
-    A = A5.topLeftCorner<4, 4>();
-    z = z5.head<4>();
-  };
+  A_.resize(grid_.size());
+  Az_.resize(grid_.size());
+  for (int j = 0; j < n; ++j) {
+    A_[j] = M_[j];
+    Az_[j] = z_[j];
+    open_.add_centred(j, A_[j], Az_[j]);
+    A_[j] = A_[j].selfadjointView<Eigen::Lower>();
+  }
   // Two fits per grid cell. Restricted: l_x and k at their priors' means, only the scale and the rate free
   // (c' = c - l0 u - k0 w); precise, but biased by -(l_x - l0)/v + (k - k0) v. Joint: l_x and k free under their
   // priors (penalized least squares, SSR = c0 - r^T A^-1 r with A = M + diag(lam), r = z + lam th0).
@@ -245,9 +238,8 @@ void TimeOffsetEstimator::refit() {
   std::vector<Vec4> th(n, Vec4::Zero());
   const Eigen::Vector2d t23 = th0.tail<2>();
   for (int j = 0; j < n; ++j) {
-    Mat4 A;
-    Vec4 z;
-    normal(j, A, z);
+    const Mat4 A = A_[j].topLeftCorner<4, 4>();
+    const Vec4 z = Az_[j].head<4>();
     const Eigen::Vector2d r2 = z.head<2>() - A.topRightCorner<2, 2>() * t23;
     const double cc2 = scc - 2.0 * t23.dot(z.tail<2>()) + t23.dot(A.bottomRightCorner<2, 2>() * t23);
     const double det = A(0, 0) * A(1, 1) - A(0, 1) * A(0, 1);
@@ -265,11 +257,9 @@ void TimeOffsetEstimator::refit() {
     lam(3) = s2r / (o_.slip_prior_sd * o_.slip_prior_sd);
     const double c0 = scc + th0.dot(lam.cwiseProduct(th0));
     for (int j = 0; j < n; ++j) {
-      Mat4 A;
-      Vec4 z;
-      normal(j, A, z);
+      Mat4 A = A_[j].topLeftCorner<4, 4>();
       A.diagonal() += lam;
-      const Vec4 r = z + lam.cwiseProduct(th0);
+      const Vec4 r = Az_[j].head<4>() + lam.cwiseProduct(th0);
       const Eigen::LDLT<Mat4> ldlt(A);
       if (ldlt.info() == Eigen::Success && ldlt.isPositive() && ldlt.rcond() > 1e-14) {
         th[j] = ldlt.solve(r);
@@ -304,19 +294,15 @@ void TimeOffsetEstimator::refit() {
     const int jb = p4.jb;
     const Vec4 slope = (th[jb + 1] - th[jb - 1]) / (2.0 * h);
     const Vec4 at = th[jb] + p4.off * h * slope;
-    const double s2 = p4.ssr_min / std::max(1.0, rows - (segs + 4.0));
-    Mat5 A;
-    Vec5 z;
-    normal5(jb, A, z);
     Vec5 D = Vec5::Ones();
     D(4) = -th[jb](0);
-    A = D.asDiagonal() * A * D.asDiagonal();
+    Mat5 A = D.asDiagonal() * A_[jb] * D.asDiagonal();
     A.diagonal().head<4>() += lam;
     const Eigen::LDLT<Mat5> ldlt(A);
     lx_ = at(2);
     k_ = at(3);
     if (ldlt.info() == Eigen::Success && ldlt.isPositive()) {
-      const Mat5 C = s2 * ldlt.solve(Mat5::Identity());
+      const Mat5 C = s2j * ldlt.solve(Mat5::Identity());
       lx_sd_ = std::sqrt(std::max(C(2, 2), 0.0));
       k_sd_ = std::sqrt(std::max(C(3, 3), 0.0));
       if (joint_) sd_ = std::max(sd_, std::sqrt(std::max(C(4, 4), 0.0)));

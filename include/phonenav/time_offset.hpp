@@ -107,6 +107,10 @@ class TimeOffsetEstimator {
     std::vector<double> y0;  // Y(t_0 - d) of the segment's first row, per cell
     double n = 0.0, w = 0.0, c = 0.0, cc = 0.0, t0 = 0.0;  // rows, their weight, weighted sums of c, c^2
     void reset(std::size_t cells);
+    /// Adds cell j's rows centred on their weighted means (the segment's intercept eliminated) to A and z:
+    /// xx - x x^T / w, xc - x c / w (A: lower triangle). Nothing for fewer than two rows.
+    void add_centred(std::size_t j, Mat5& A, Vec5& z) const;
+    double centred_cc() const { return n >= 2.0 ? cc - c * c / w : 0.0; }
   };
   void close_segment();
   void evaluate(const Row& r);
@@ -114,10 +118,12 @@ class TimeOffsetEstimator {
   bool integrals(double t, std::vector<double>& y) const;
 
   TimeOffsetOptions o_;
-  std::vector<double> grid_, ya_, yb_;
+  std::vector<double> grid_, ya_;
   int m_ = 0;                      // the rate's half window in grid steps (integrals over the grid widened by m_)
   std::vector<Mat5> M_;            // per grid cell: the closed segments' centred normal matrix of x
   std::vector<Vec5> z_;            // and their right-hand side (centred x times c)
+  std::vector<Mat5> A_;            // refit's scratch: every segment's centred sums, per cell
+  std::vector<Vec5> Az_;
   double scc_ = 0.0;               // the closed segments' centred sum of c^2
   double segs_ = 0.0;              // segments with at least two rows (closed)
   Sums open_;                      // the segment being filled
