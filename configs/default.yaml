@@ -33,7 +33,7 @@ gnss:
   time_offset_min_change_s: 0.25  # an estimated GNSS time offset replaces time_offset_s only when it differs from it by more than this (and 3 SD), and an applied one returns to it within half of this, s
   time_offset_lookahead_s: 300  # the GNSS time offset is looked for over at most this much of the trip before the filter starts (0: only online), s
 pseudo:
-  estimate_lever_arm: false  # estimate the forward lever arm from the turns
+  estimate_lever_arm: false  # estimate the lever arm (forward, vertical) and the rear axle's side-slip from the turns, as error states (the 21-state filter)
   lever_arm_consider: true  # not estimated: the lever arm's and side-slip's prior SDs in the NHC's noise while fixes come
   lever_arm_x_m: 0  # phone offset from the rear-axle centre, forward, m
   lever_arm_y_m: 0  # phone offset from the rear-axle centre, right, m
@@ -46,6 +46,7 @@ pseudo:
   gate_prob: 0  # chi-square gate for pseudo-observations (0 = none)
   min_speed_mps: 1  # NHC skipped below this speed, m/s
   lever_arm_sd_m: 2  # prior 1-sigma of the forward lever arm about lever_arm_x_m (estimated with estimate_lever_arm, else considered with lever_arm_consider), m
+  lever_arm_z_sd_m: 0.5  # with estimate_lever_arm: prior 1-sigma of the vertical lever arm about lever_arm_z_m, m
   side_slip_sd_deg_per_g: 5  # prior 1-sigma (about zero) of the rear axle's side-slip angle per g of lateral acceleration (estimated or considered with the lever arm), deg/g
   consider_max_fix_gap_s: 3  # with lever_arm_consider: the lever arm's and side-slip's uncertainty enters the NHC only while the newest fix is at most this old (not in GNSS outages), s
 speed_aid:

@@ -180,7 +180,7 @@ nlohmann::json summary_json(const NavSummary& s, const NavEpoch& last, const Fil
                       {"enabled", cfg.speed_enabled},         {"scale_estimate", json_number(s.speed_scale)},
                       {"scale_sd", json_number(s.speed_scale_sd)},    {"scale_fixes", s.speed_scale_fixes}};
   j["lever_arm_m"] = {s.lever_arm_b.x(), s.lever_arm_b.y(), s.lever_arm_b.z()};
-  j["lever_arm_sd_m"] = {json_number(s.lever_arm_x_sd), 0.0, 0.0};
+  j["lever_arm_sd_m"] = {json_number(s.lever_arm_x_sd), 0.0, json_number(s.lever_arm_z_sd)};
   j["side_slip_deg_per_g"] = s.side_slip * 9.80665 / kDeg;
   j["side_slip_sd_deg_per_g"] = s.side_slip_sd * 9.80665 / kDeg;
   // The course fit's (time_offset.hpp): mount-free, from the GNSS course and the gyro alone; reported, not used.

@@ -100,16 +100,40 @@ void derive_epoch_outputs(const Nominal& x, const Eigen::Matrix<double, 18, 18>&
 void derive_epoch_outputs(const Nominal& x, const Eigen::Matrix<double, 15, 15>& P, const ImuSample& imu, NavEpoch& e) {
   derive_outputs<StandardLayout>(x, P, imu, e);
 }
+void derive_epoch_outputs(const Nominal& x, const Eigen::Matrix<double, 21, 21>& P, const ImuSample& imu, NavEpoch& e) {
+  derive_outputs<LeverLayout>(x, P, imu, e);
+}
+
+int state_dim(const FilterConfig& c) {
+  if (c.filter != FilterKind::Aligned) return StandardLayout::N;
+  return c.estimate_lever_arm ? LeverLayout::N : AlignedLayout::N;
+}
 
 struct Navigator::Impl {
   explicit Impl(const FilterConfig& c) : cfg(c) {
-    if (c.filter == FilterKind::Aligned) engine.template emplace<nav::Engine<AlignedLayout>>(c);
-    else engine.template emplace<nav::Engine<StandardLayout>>(c);
+    switch (phonenav::state_dim(c)) {
+      case AlignedLayout::N: engine.template emplace<nav::Engine<AlignedLayout>>(c); break;
+      case StandardLayout::N: engine.template emplace<nav::Engine<StandardLayout>>(c); break;
+      default: engine.template emplace<nav::Engine<LeverLayout>>(c); break;
+    }
+  }
+  /// f(engine) on the engine of the configured layout.
+  template <class F>
+  decltype(auto) with(F&& f) {
+    if (auto* a = std::get_if<1>(&engine)) return f(*a);
+    if (auto* b = std::get_if<2>(&engine)) return f(*b);
+    return f(std::get<3>(engine));
+  }
+  template <class F>
+  decltype(auto) with(F&& f) const {
+    if (auto* a = std::get_if<1>(&engine)) return f(*a);
+    if (auto* b = std::get_if<2>(&engine)) return f(*b);
+    return f(std::get<3>(engine));
   }
   FilterConfig cfg;
-  std::variant<std::monostate, nav::Engine<AlignedLayout>, nav::Engine<StandardLayout>> engine;
+  std::variant<std::monostate, nav::Engine<AlignedLayout>, nav::Engine<StandardLayout>, nav::Engine<LeverLayout>>
+      engine;
 };
-
 
 Navigator::Navigator(const FilterConfig& cfg) : impl_(std::make_unique<Impl>(cfg)) {}
 Navigator::~Navigator() = default;
@@ -117,49 +141,39 @@ Navigator::Navigator(Navigator&&) noexcept = default;
 Navigator& Navigator::operator=(Navigator&&) noexcept = default;
 
 void Navigator::push_imu(const ImuSample& s) {
-  if (auto* a = std::get_if<1>(&impl_->engine)) a->push_imu(s);
-  else std::get<2>(impl_->engine).push_imu(s);
+  impl_->with([&](auto& e) { e.push_imu(s); });
 }
 void Navigator::push_gnss(const GnssFix& f) {
-  if (auto* a = std::get_if<1>(&impl_->engine)) a->push_gnss(f);
-  else std::get<2>(impl_->engine).push_gnss(f);
+  impl_->with([&](auto& e) { e.push_gnss(f); });
 }
 void Navigator::push_speed(double time, double speed_mps) {
-  if (auto* a = std::get_if<1>(&impl_->engine)) a->push_speed(time, speed_mps);
-  else std::get<2>(impl_->engine).push_speed(time, speed_mps);
+  impl_->with([&](auto& e) { e.push_speed(time, speed_mps); });
 }
 const NavEpoch& Navigator::current() const {
-  if (auto* a = std::get_if<1>(&impl_->engine)) return a->current();
-  return std::get<2>(impl_->engine).current();
+  return impl_->with([](const auto& e) -> const NavEpoch& { return e.current(); });
 }
 double Navigator::handling_onset() const {
-  if (auto* a = std::get_if<1>(&impl_->engine)) return a->handling_onset();
-  return std::get<2>(impl_->engine).handling_onset();
+  return impl_->with([](const auto& e) { return e.handling_onset(); });
 }
 double Navigator::time_offset() const {
-  if (auto* a = std::get_if<1>(&impl_->engine)) return a->time_offset();
-  return std::get<2>(impl_->engine).time_offset();
+  return impl_->with([](const auto& e) { return e.time_offset(); });
 }
 void Navigator::seed_time_offset(double est, double sd) {
-  if (auto* a = std::get_if<1>(&impl_->engine)) a->seed_time_offset(est, sd);
-  else std::get<2>(impl_->engine).seed_time_offset(est, sd);
+  impl_->with([&](auto& e) { e.seed_time_offset(est, sd); });
 }
 TimeOffsetOptions time_offset_options(const FilterConfig& c) {
   return nav::time_offset_options_from(nav::GnssOptions::from(c));
 }
 bool Navigator::initialized() const {
-  if (auto* a = std::get_if<1>(&impl_->engine)) return a->initialized();
-  return std::get<2>(impl_->engine).initialized();
+  return impl_->with([](const auto& e) { return e.initialized(); });
 }
 NavSummary Navigator::summary() const {
-  if (auto* a = std::get_if<1>(&impl_->engine)) return a->summary();
-  return std::get<2>(impl_->engine).summary();
+  return impl_->with([](const auto& e) { return e.summary(); });
 }
 std::vector<double> Navigator::covariance() const {
-  if (auto* a = std::get_if<1>(&impl_->engine)) return a->covariance();
-  return std::get<2>(impl_->engine).covariance();
+  return impl_->with([](const auto& e) { return e.covariance(); });
 }
-int Navigator::state_dim() const { return impl_->cfg.filter == FilterKind::Aligned ? 18 : 15; }
+int Navigator::state_dim() const { return phonenav::state_dim(impl_->cfg); }
 const FilterConfig& Navigator::config() const { return impl_->cfg; }
 void Navigator::set_recorder(StepRecorder<18>* r) {
   if (auto* a = std::get_if<1>(&impl_->engine)) a->set_recorder(r);
@@ -167,9 +181,11 @@ void Navigator::set_recorder(StepRecorder<18>* r) {
 void Navigator::set_recorder(StepRecorder<15>* r) {
   if (auto* b = std::get_if<2>(&impl_->engine)) b->set_recorder(r);
 }
+void Navigator::set_recorder(StepRecorder<21>* r) {
+  if (auto* c = std::get_if<3>(&impl_->engine)) c->set_recorder(r);
+}
 void Navigator::on_epoch(std::function<void(const NavEpoch&)> cb, EpochSelect sel) {
-  if (auto* a = std::get_if<1>(&impl_->engine)) a->on_epoch(std::move(cb), sel);
-  else std::get<2>(impl_->engine).on_epoch(std::move(cb), sel);
+  impl_->with([&](auto& e) { e.on_epoch(std::move(cb), sel); });
 }
 
 }  // namespace phonenav

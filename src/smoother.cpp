@@ -240,6 +240,7 @@ void put_nominal(const Nominal& x, std::vector<double>& b) {
   b.insert(b.end(), x.b_a.data(), x.b_a.data() + 3);
   b.insert(b.end(), x.b_g.data(), x.b_g.data() + 3);
   b.insert(b.end(), x.l_b.data(), x.l_b.data() + 3);
+  b.push_back(x.slip_k);
 }
 const double* get_nominal(const double* p, Nominal& x) {
   x.nav.lat = p[0];
@@ -257,7 +258,8 @@ const double* get_nominal(const double* p, Nominal& x) {
   std::memcpy(x.b_g.data(), p, 3 * sizeof(double));
   p += 3;
   std::memcpy(x.l_b.data(), p, 3 * sizeof(double));
-  return p + 3;
+  x.slip_k = p[3];
+  return p + 4;
 }
 // The upper triangle column by column (each column's part is contiguous in Eigen's column-major storage).
 template <int N>
@@ -1144,10 +1146,14 @@ RunResult run_smoothed(const ImuReaderFactory& imu, const GnssSeries& gnss, cons
   const auto t1 = Clock::now();
   const double c1 = cpu_now();
   InputCheck check(opt.check);
-  NavSummary sum =
-      rc.filter == FilterKind::Aligned
-          ? recorded_pass<AlignedLayout>(imu, gnss, rc, opt, pre, recs, st, so.form, so.adjoint_max_sd, check)
-          : recorded_pass<StandardLayout>(imu, gnss, rc, opt, pre, recs, st, so.form, so.adjoint_max_sd, check);
+  const int dim = state_dim(rc);  // the layout the forward filter runs (navigator.hpp)
+  auto pass = [&](auto layout) {
+    using La = decltype(layout);
+    return recorded_pass<La>(imu, gnss, rc, opt, pre, recs, st, so.form, so.adjoint_max_sd, check);
+  };
+  NavSummary sum = dim == AlignedLayout::N    ? pass(AlignedLayout{})
+                   : dim == StandardLayout::N ? pass(StandardLayout{})
+                                              : pass(LeverLayout{});
   take_input_checks(check, opt, out);
   st.forward_s = since(t1);
   st.forward_cpu_s = cpu_now() - c1;
@@ -1156,11 +1162,13 @@ RunResult run_smoothed(const ImuReaderFactory& imu, const GnssSeries& gnss, cons
   const auto t2 = Clock::now();
   const double c2 = cpu_now();
   const Unsmoothed skip(sum);
-  if (rc.filter == FilterKind::Aligned) {
-    backfill<AlignedLayout>(pre, rows, rc, so, backward<AlignedLayout>(recs, rows, rc, so, skip, st), st.rows);
-  } else {
-    backfill<StandardLayout>(pre, rows, rc, so, backward<StandardLayout>(recs, rows, rc, so, skip, st), st.rows);
-  }
+  auto smooth = [&](auto layout) {
+    using La = decltype(layout);
+    backfill<La>(pre, rows, rc, so, backward<La>(recs, rows, rc, so, skip, st), st.rows);
+  };
+  if (dim == AlignedLayout::N) smooth(AlignedLayout{});
+  else if (dim == StandardLayout::N) smooth(StandardLayout{});
+  else smooth(LeverLayout{});
   st.backward_s = since(t2);
   st.backward_cpu_s = cpu_now() - c2;
   st.spilled_bytes = recs.spilled_bytes() + rows.spilled_bytes();

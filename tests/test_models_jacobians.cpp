@@ -55,18 +55,19 @@ std::vector<Nominal> test_states() {
   return s;
 }
 
-// Central difference of h(x (+) dx) over the columns of the given blocks.
-template <class Lin, class H>
+// Central difference of h(x (+) dx) over the columns of the given blocks (layout La).
+template <class Lin, class H, class La = L>
 Eigen::MatrixXd numeric(const Nominal& x, const Lin& lin, H h, double eps) {
+  using V = Eigen::Matrix<double, La::N, 1>;
   const int M = Lin::kRows;
   Eigen::MatrixXd J(M, 3 * Lin::kBlocks);
   for (int b = 0; b < Lin::kBlocks; ++b)
     for (int k = 0; k < 3; ++k) {
-      VecN dx = VecN::Zero();
-      dx(L::index(lin.blocks[b]) + k) = eps;
-      const Eigen::VectorXd hp = h(boxplus<L>(x, dx));
+      V dx = V::Zero();
+      dx(La::index(lin.blocks[b]) + k) = eps;
+      const Eigen::VectorXd hp = h(boxplus<La>(x, dx));
       dx = -dx;
-      const Eigen::VectorXd hm = h(boxplus<L>(x, dx));
+      const Eigen::VectorXd hm = h(boxplus<La>(x, dx));
       J.col(3 * b + k) = (hp - hm) / (2 * eps);
     }
   return J;
@@ -132,6 +133,27 @@ TEST(Jacobians, NhcLeverArmSideSlip) {
     const auto l = models::nhc_lever(x, gyro, 0.1);
     EXPECT_EQ(z.r, l.r);
     EXPECT_EQ(Eigen::MatrixXd(z.H), Eigen::MatrixXd(l.H));
+  }
+}
+
+// The NHC with the rear-axle block as error states (the lever-arm filter): every block, the axle's (l_x, l_z, k)
+// included, through the 21-state retraction, at the random and hard states with roll and pitch rates (the l_z
+// column's w_x and its slip cross term) and a slip well above a car's; its first four blocks are nhc_lever_slip's.
+TEST(Jacobians, NhcAxleBlock) {
+  std::mt19937_64 rng(103);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (Nominal x : test_states()) {
+    x.l_b = Vec3(2.5 * std::abs(u(rng)), 0.5 * u(rng), -0.5 * std::abs(u(rng)));
+    x.slip_k = 0.05 * u(rng);
+    const Vec3 w_b(0.2 * u(rng), 0.2 * u(rng), deg2rad(30.0) * u(rng));
+    const Vec3 gyro = x.C_b_s.transpose() * w_b + x.b_g + Vec3(1e-3, -2e-3, 1e-3) * u(rng);
+    const auto lin = models::nhc_axle(x, gyro, 0.1);
+    auto h = [&](const Nominal& y) { return Eigen::VectorXd(models::nhc_axle_predict(y, gyro)); };
+    expect_close(lin.H, numeric<decltype(lin), decltype(h), LeverLayout>(x, lin, h, 1e-6), 1e-6, "nhc_axle");
+    EXPECT_NEAR(lin.r(0), -models::nhc_axle_predict(x, gyro)(0), 1e-12);
+    const auto s = models::nhc_lever_slip(x, gyro, x.slip_k, 0.1);
+    EXPECT_EQ(Eigen::MatrixXd(lin.H.leftCols<12>()), Eigen::MatrixXd(s.H));
+    EXPECT_GT(lin.H.col(13).cwiseAbs().maxCoeff(), 0.0);
   }
 }
 

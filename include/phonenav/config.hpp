@@ -89,6 +89,7 @@ struct FilterConfig {
   Vec3 lever_arm_b = Vec3::Zero();
   bool estimate_lever_arm = false;
   double lever_arm_sd0 = 2.0;           // m: prior SD of the forward component about lever_arm_b.x
+  double lever_arm_z_sd0 = 0.5;         // m: the vertical component's about lever_arm_b.z (estimated only)
   // The rear axle's side-slip (models::nhc_lever_slip: slip angle k * lateral acceleration), estimated with the
   // forward lever arm (a turn's lateral velocity at the phone is omega_z (l_x - k v_x^2): speed tells them apart).
   // Unestimated, the slip read as a lever arm 0.5-2.4 m too short on simulated drives. Prior about zero.

@@ -7,6 +7,9 @@
 //   dpsi_sb  rad, s frame    C_s_b = Exp(dpsi_sb) C^_s_b   <=>  C_b_s = C^_b_s Exp(-dpsi_sb)   (aligned filter only)
 //   dba      m/s^2, s frame  b_a = b^_a + dba
 //   dbg      rad/s, s frame  b_g = b^_g + dbg
+//   dax      (m, m, rad per m/s^2)  l_b.x = l^_b.x + dax_0, l_b.z = l^_b.z + dax_1, k = k^ + dax_2
+//            (the rear-axle block: the phone's forward and vertical offset from the NHC point and the axle's
+//            side-slip coefficient; lever-arm filter only)
 #pragma once
 
 #include <Eigen/Core>
@@ -18,17 +21,23 @@
 namespace phonenav {
 
 /// Named error-state blocks (3 components each). Measurement models speak in these; a Layout maps them to indices.
-enum class Block : int { Pos = 0, Vel = 1, PsiTs = 2, PsiSb = 3, Ba = 4, Bg = 5 };
+enum class Block : int { Pos = 0, Vel = 1, PsiTs = 2, PsiSb = 3, Ba = 4, Bg = 5, Axle = 6 };
 
 /// Index layout of an error-state vector. kMount: the paper's 18-state aligned filter; else the standard 15-state one.
-template <bool kMount>
+/// kAxle (with the mount): the rear-axle block appended, 21 states (the lever-arm filter, config
+/// `pseudo.estimate_lever_arm`). The appended block has no dynamics (constants), so every structure the fast
+/// propagation relies on (fast_predict.hpp) holds unchanged.
+template <bool kMount, bool kAxle = false>
 struct Layout {
+  static_assert(kMount || !kAxle, "the rear-axle block lives in the vehicle frame: it needs the mount");
   static constexpr bool has_mount = kMount;
-  static constexpr int N = kMount ? 18 : 15;
+  static constexpr bool has_axle = kAxle;
+  static constexpr int N = (kMount ? 18 : 15) + (kAxle ? 3 : 0);
   static constexpr int R = 0, V = 3, PSI = 6;
   static constexpr int MNT = kMount ? 9 : -1;
   static constexpr int BA = kMount ? 12 : 9;
   static constexpr int BG = kMount ? 15 : 12;
+  static constexpr int AXL = kAxle ? 18 : -1;
   static constexpr int index(Block b) {
     switch (b) {
       case Block::Pos: return R;
@@ -37,12 +46,14 @@ struct Layout {
       case Block::PsiSb: return MNT;
       case Block::Ba: return BA;
       case Block::Bg: return BG;
+      case Block::Axle: return AXL;
     }
     return -1;
   }
 };
 using AlignedLayout = Layout<true>;
 using StandardLayout = Layout<false>;
+using LeverLayout = Layout<true, true>;
 
 /// The nominal (whole) state of one filter.
 struct Nominal {
@@ -50,9 +61,11 @@ struct Nominal {
   Mat3 C_b_s = Mat3::Identity();  // mount: maps phone coordinates into the vehicle frame
   Vec3 b_a = Vec3::Zero();        // accelerometer bias, phone frame (m/s^2)
   Vec3 b_g = Vec3::Zero();        // gyro bias, phone frame (rad/s)
-  // The phone's position relative to the vehicle's NHC point (rear-axle centre), vehicle frame (m). Not an error
-  // state: its forward component is estimated beside the EKF (docs/conventions.md, "Lever arm").
+  // The phone's position relative to the vehicle's NHC point (rear-axle centre), vehicle frame (m), and the rear
+  // axle's side-slip coefficient k (rad per m/s^2 of lateral acceleration). Error states (x, z and k) in the
+  // lever-arm layout only; else configured constants (docs/conventions.md, "Lever arm").
   Vec3 l_b = Vec3::Zero();
+  double slip_k = 0.0;
 
   Mat3 C_t_b() const { return nav.C_t_s * C_b_s.transpose(); }
 };
@@ -72,6 +85,11 @@ Nominal boxplus(const Nominal& x, const Vec& dx) {
   }
   y.b_a = x.b_a + dx.template segment<3>(L::BA);
   y.b_g = x.b_g + dx.template segment<3>(L::BG);
+  if constexpr (L::has_axle) {
+    y.l_b.x() = x.l_b.x() + dx(L::AXL + 0);
+    y.l_b.z() = x.l_b.z() + dx(L::AXL + 1);
+    y.slip_k = x.slip_k + dx(L::AXL + 2);
+  }
   return y;
 }
 
@@ -104,6 +122,11 @@ Eigen::Matrix<double, L::N, 1> boxminus(const Nominal& y, const Nominal& x) {
   }
   dx.template segment<3>(L::BA) = y.b_a - x.b_a;
   dx.template segment<3>(L::BG) = y.b_g - x.b_g;
+  if constexpr (L::has_axle) {
+    dx(L::AXL + 0) = y.l_b.x() - x.l_b.x();
+    dx(L::AXL + 1) = y.l_b.z() - x.l_b.z();
+    dx(L::AXL + 2) = y.slip_k - x.slip_k;
+  }
   return dx;
 }
 

@@ -292,6 +292,11 @@ class Filter {
     if constexpr (L::has_mount) y.C_b_s = y.C_b_s * fast::exp_so3(-Vec3(dx.template segment<3>(L::MNT)));
     y.b_a += dx.template segment<3>(L::BA);
     y.b_g += dx.template segment<3>(L::BG);
+    if constexpr (L::has_axle) {
+      y.l_b.x() += dx(L::AXL + 0);
+      y.l_b.z() += dx(L::AXL + 1);
+      y.slip_k += dx(L::AXL + 2);
+    }
   }
 
   // ---- covariance edits other than the Kalman predict and update: all of them here, each reported to the

@@ -130,10 +130,10 @@ struct NavSummary {
   double course_lever_arm_x = kNaN, course_lever_arm_x_sd = kNaN, course_side_slip = kNaN, course_side_slip_sd = kNaN;
   // The offset found by the look-ahead before the filter started (merge_trip) and its SD; NaN: none.
   double time_offset_seed = kNaN, time_offset_seed_sd = kNaN;
-  // The phone's lever arm from the NHC point (b frame, m) at the end, and the SD of its estimated forward component
-  // (0 when not estimated: the configured value).
+  // The phone's lever arm from the NHC point (b frame, m) at the end, and the SDs of its estimated forward and
+  // vertical components (0 when not estimated: the configured value).
   Vec3 lever_arm_b = Vec3::Zero();
-  double lever_arm_x_sd = 0.0;
+  double lever_arm_x_sd = 0.0, lever_arm_z_sd = 0.0;
   // The rear axle's side-slip per lateral acceleration (rad per m/s^2) and its SD (0 when not estimated).
   double side_slip = 0.0, side_slip_sd = 0.0;
 };
@@ -179,7 +179,8 @@ class Navigator {
   NavSummary summary() const;
   const FilterConfig& config() const;
 
-  /// Covariance of the current (most likely) filter, N x N row-major (N = 18 aligned, 15 standard).
+  /// Covariance of the current (most likely) filter, N x N row-major (N = state_dim(): 18 aligned, 15 standard,
+  /// 21 aligned with pseudo.estimate_lever_arm).
   std::vector<double> covariance() const;
   int state_dim() const;
 
@@ -193,6 +194,7 @@ class Navigator {
   /// already emitted (then twice for the same time: the last call is the state the next predict starts from). The matching overload for the configured filter is used; the other is ignored.
   void set_recorder(StepRecorder<18>* r);
   void set_recorder(StepRecorder<15>* r);
+  void set_recorder(StepRecorder<21>* r);
 
   struct Impl;
 
@@ -204,12 +206,17 @@ class Navigator {
 /// outside it (merge_trip's look-ahead) to be the same.
 TimeOffsetOptions time_offset_options(const FilterConfig& c);
 
-/// An epoch's derived outputs from a nominal state, its covariance (error state of the layout, N = 18 aligned or
-/// 15 standard) and the epoch's raw IMU sample: x, imu, Euler angles, SDs, the eq. 17 vehicle-attitude covariance
+/// The error-state dimension of the filter a configuration runs: 15 (standard), 18 (aligned), 21 (aligned with the
+/// rear-axle block, pseudo.estimate_lever_arm: error_state.hpp LeverLayout).
+int state_dim(const FilterConfig& c);
+
+/// An epoch's derived outputs from a nominal state, its covariance (error state of the layout, N = 18 aligned,
+/// 15 standard or 21 with the rear-axle block) and the epoch's raw IMU sample: x, imu, Euler angles, SDs, the eq. 17 vehicle-attitude covariance
 /// and the vehicle dynamics. The navigator fills every epoch with it; the smoother its smoothed rows. Leaves time,
 /// status, flags and hypothesis alone.
 void derive_epoch_outputs(const Nominal& x, const Eigen::Matrix<double, 18, 18>& P, const ImuSample& imu, NavEpoch& e);
 void derive_epoch_outputs(const Nominal& x, const Eigen::Matrix<double, 15, 15>& P, const ImuSample& imu, NavEpoch& e);
+void derive_epoch_outputs(const Nominal& x, const Eigen::Matrix<double, 21, 21>& P, const ImuSample& imu, NavEpoch& e);
 
 /// ZYX Euler angles' 3x3 Jacobian w.r.t. a left (resolving-frame) small rotation of C: d euler = J d psi.
 Mat3 J_euler_psi_left(const Mat3& C);

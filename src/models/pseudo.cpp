@@ -114,6 +114,29 @@ Linearization<2, 4> nhc_lever_slip(const Nominal& x, const Vec3& gyro_raw_s, dou
   return m;
 }
 
+Eigen::Vector2d nhc_axle_predict(const Nominal& x, const Vec3& gyro_raw_s) {
+  return nhc_lever_slip_predict(x, gyro_raw_s, x.slip_k);
+}
+
+Linearization<2, 5> nhc_axle(const Nominal& x, const Vec3& gyro_raw_s, double sigma_mps) {
+  const Linearization<2, 4> a = nhc_lever_slip(x, gyro_raw_s, x.slip_k, sigma_mps);
+  Linearization<2, 5> m;
+  m.blocks = {Block::Vel, Block::PsiTs, Block::PsiSb, Block::Bg, Block::Axle};
+  m.H.leftCols<12>() = a.H;
+  m.r = a.r;
+  m.R = a.R;
+  Vec3 w_it;
+  const Vec3 w_b = x.C_b_s * omega_ts_s(x, gyro_raw_s, w_it);
+  const Vec3 v_b = x.C_b_s * (x.nav.C_t_s.transpose() * x.nav.v_ts_t) - w_b.cross(x.l_b);
+  const double k = x.slip_k, vx = v_b.x();
+  // d v_tp_b / d l_b = -[omega_tb_b]x: its x column (0, -w_z, w_y), its z column (-w_y, w_x, 0); the slip term
+  // k v_x^2 w_z of row y adds 2 k v_x w_z d v_x.
+  m.H.col(12) << -w_b.z(), w_b.y();
+  m.H.col(13) << w_b.x() - 2.0 * k * vx * w_b.z() * w_b.y(), 0.0;
+  m.H.col(14) << vx * vx * w_b.z(), 0.0;
+  return m;
+}
+
 double vehicle_roll(const Nominal& x) {
   const Mat3 C = x.C_t_b();
   return std::atan2(C(2, 1), C(2, 2));

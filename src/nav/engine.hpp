@@ -63,7 +63,7 @@ class Engine {
     SpeedScaleOptions so;
     so.prior_sd = c.speed_scale_sd;
     speed_scale_ = SpeedScaleEstimator(so);
-    P_lk_ = Eigen::Vector2d(c.lever_arm_sd0 * c.lever_arm_sd0, c.side_slip_sd0 * c.side_slip_sd0).asDiagonal();
+    P_lk0_ = Eigen::Vector2d(c.lever_arm_sd0 * c.lever_arm_sd0, c.side_slip_sd0 * c.side_slip_sd0).asDiagonal();
   }
 
   // ---------- one IMU epoch ----------
@@ -175,15 +175,17 @@ class Engine {
       s.speed_scale_sd = speed_scale_.sd();
       s.speed_scale_fixes = speed_scale_.used();
     }
-    if (best >= 0) s.lever_arm_b = hyps[best].f.x.l_b;
-    // The decoupled estimate counts every 20 Hz NHC residual as news, but a turn's residuals are one error over the
-    // NHC's correlation time: its information is over-counted by the factor 2 tau / dt the NHC's noise carries, and
-    // so its SDs are reported widened by the square root of it (simulated drives: z-score RMS 5-8 before, ~1 after;
-    // docs/conventions.md "Lever arm"). P_lk itself is kept: counted honestly, the estimate hardly leaves its prior.
-    const double over = std::sqrt(consider_scale_);  // the last pseudo epoch's 2 tau / dt (at least 1)
-    s.lever_arm_x_sd = cfg_.estimate_lever_arm ? over * std::sqrt(P_lk_(0, 0)) : 0.0;
-    s.side_slip = slip_k_;
-    s.side_slip_sd = cfg_.estimate_lever_arm ? over * std::sqrt(P_lk_(1, 1)) : 0.0;
+    if (best >= 0) {
+      const Filter<L>& f = hyps[best].f;
+      s.lever_arm_b = f.x.l_b;
+      s.side_slip = f.x.slip_k;
+      if constexpr (L::has_axle) {  // error states (the lever-arm layout); else configured, SD 0
+        const MatN P = f.current_P();
+        s.lever_arm_x_sd = std::sqrt(P(L::AXL, L::AXL));
+        s.lever_arm_z_sd = std::sqrt(P(L::AXL + 1, L::AXL + 1));
+        s.side_slip_sd = std::sqrt(P(L::AXL + 2, L::AXL + 2));
+      }
+    }
     // A bank that never settled: its weights now.
     if (bank_.running() && s.bank.final_weights.empty()) s.bank.final_weights = bank_.weights();
     return s;
@@ -344,51 +346,42 @@ class Engine {
           const double kr = std::sqrt(std::max(1.0, 2.0 * cfg_.roll_corr_time / dtp));
           for (std::size_t j = 0; j < hyps.size(); ++j)
             if (hyps[j].active)
-              apply_pseudo(hyps[j].f, gyro, cfg_.nhc_sd * kn, cfg_.roll_sd * kr,
-                           !bank_.running() && static_cast<int>(j) == bank_.best() ? s.time : kNaN);
+              apply_pseudo(hyps[j].f, gyro, cfg_.nhc_sd * kn, cfg_.roll_sd * kr);
         }
       }
     }
   }
 
-  /// record_time finite: the single filter after the bank (the lever arm is estimated from it only).
-  void apply_pseudo(Filter<L>& f, const Vec3& gyro, double nhc_sd, double roll_sd, double record_time) {
+  void apply_pseudo(Filter<L>& f, const Vec3& gyro, double nhc_sd, double roll_sd) {
     if (f.x.nav.v_ts_t.norm() >= cfg_.pseudo_min_speed) {
       // NHC and zero roll in one update (sequential processing at one linearization point, one pass over P);
       // the roll violation is correlated in distance, not time: at a standstill every update would repeat the same
       // measurement of the same (nonzero) roll, so none is made.
-      if (f.x.l_b.isZero() && !cfg_.estimate_lever_arm) {
+      if constexpr (L::has_axle) {
+        // The lever-arm layout: the NHC at the rear axle with the axle block (l_x, l_z, k) as error states
+        // (models::nhc_axle): the EKF itself shares each turn's residual between them, the mount and the heading.
+        apply_nhc_roll(f, models::nhc_axle(f.x, gyro, nhc_sd), roll_sd);
+      } else if (f.x.l_b.isZero() && f.x.slip_k == 0.0) {
         auto m = models::nhc(f.x, nhc_sd);
         if (consider_now_) m.R += consider_noise(f, gyro);
-        if (!stat_.stationary())
-          f.apply_two(m, pseudo_gate2_, Model::Nhc, models::zero_roll(f.x, roll_sd), pseudo_gate1_, Model::Roll);
-        else
-          f.apply(m, pseudo_gate2_, Model::Nhc);
+        apply_nhc_roll(f, m, roll_sd);
       } else {
-        // The NHC at the rear axle, the phone l_b ahead of it, the axle's side-slip (models::nhc_lever_slip).
-        // While the forward component and the slip are estimated (the single filter, not while handled), their
-        // uncertainty is added to the noise and the update's residual refines them (update_lever_arm).
-        auto m = models::nhc_lever_slip(f.x, gyro, slip_k_, nhc_sd);
-        const bool est = cfg_.estimate_lever_arm && std::isfinite(record_time);
-        Eigen::Matrix2d J = Eigen::Matrix2d::Zero();
-        if (cfg_.estimate_lever_arm) {
-          J = lever_slip_J(f, gyro);
-          m.R += consider_scale_ * (J * P_lk_ * J.transpose());
-        } else if (consider_now_) {
-          m.R += consider_noise(f, gyro);
-        }
-        if (est) {
-          f.flush_predict();
-          update_lever_arm(f, m, J);
-        }
-        if (!stat_.stationary())
-          f.apply_two(m, pseudo_gate2_, Model::Nhc, models::zero_roll(f.x, roll_sd), pseudo_gate1_, Model::Roll);
-        else
-          f.apply(m, pseudo_gate2_, Model::Nhc);
+        // The NHC at the rear axle, the phone the configured l_b ahead of it (models::nhc_lever_slip).
+        auto m = models::nhc_lever_slip(f.x, gyro, f.x.slip_k, nhc_sd);
+        if (consider_now_) m.R += consider_noise(f, gyro);
+        apply_nhc_roll(f, m, roll_sd);
       }
       return;
     }
     if (!stat_.stationary()) f.apply(models::zero_roll(f.x, roll_sd), pseudo_gate1_, Model::Roll);
+  }
+
+  template <class Lin>
+  void apply_nhc_roll(Filter<L>& f, const Lin& m, double roll_sd) {
+    if (!stat_.stationary())
+      f.apply_two(m, pseudo_gate2_, Model::Nhc, models::zero_roll(f.x, roll_sd), pseudo_gate1_, Model::Roll);
+    else
+      f.apply(m, pseudo_gate2_, Model::Nhc);
   }
 
   /// The NHC's noise for the lever arm and the side-slip taken as uncertain but not estimated (consider parameters,
@@ -398,7 +391,7 @@ class Engine {
   /// error for the whole turn, not a fresh one at every update.
   Eigen::Matrix2d consider_noise(const Filter<L>& f, const Vec3& gyro) const {
     const Eigen::Matrix2d J = lever_slip_J(f, gyro);
-    return consider_scale_ * (J * P_lk_ * J.transpose());
+    return consider_scale_ * (J * P_lk0_ * J.transpose());
   }
 
   /// J = [d h / d l_x, d h / d k] of the NHC at the rear axle (models::nhc_lever_J_lx, nhc_slip_J_k).
@@ -407,37 +400,6 @@ class Engine {
     J.col(0) = models::nhc_lever_J_lx(f.x, gyro);
     J.col(1) = models::nhc_slip_J_k(f.x, gyro);
     return J;
-  }
-
-  /// The forward lever arm l_x and the rear axle's side-slip k as a decoupled (Schmidt-style) two-parameter
-  /// estimate: the NHC residual r with its innovation covariance S = H P H^T + R (R including J P_lk J^T) and the
-  /// columns J = [d h / d l_x, d h / d k] (models::nhc_lever_J_lx, nhc_slip_J_k): K = P_lk J^T S^-1,
-  /// (l_x, k) += K r, P_lk -= K J P_lk. Their correlations with the EKF's states are not kept (docs/conventions.md,
-  /// "Lever arm").
-  template <class Lin>
-  void update_lever_arm(Filter<L>& f, const Lin& m, const Eigen::Matrix2d& J) {
-    if (!m.valid || J.squaredNorm() < 1e-8) return;
-    constexpr int K = 3 * Lin::kBlocks;
-    std::array<int, K> cols{};
-    if (!Filter<L>::block_columns(m, cols)) return;
-    Eigen::Matrix<double, K, K> Pc;
-    for (int a = 0; a < K; ++a)
-      for (int b = 0; b < K; ++b) Pc(a, b) = f.ekf.P(cols[a], cols[b]);
-    const Eigen::Matrix2d S = m.H * Pc * m.H.transpose() + m.R;
-    const Eigen::LDLT<Eigen::Matrix2d> ldlt(S);
-    if (ldlt.info() != Eigen::Success) return;
-    // Only from residuals the model explains (NIS below the 99.9 % point of chi-square(2)): a filter off its
-    // track would otherwise push the lever arm anywhere (seen: -35 m).
-    const double nis = m.r.dot(ldlt.solve(m.r));
-    if (nis > 13.8) return;
-    const Eigen::Matrix2d Kg = P_lk_ * J.transpose() * ldlt.solve(Eigen::Matrix2d::Identity());
-    const Eigen::Vector2d d = Kg * m.r;
-    f.x.l_b.x() = std::clamp(f.x.l_b.x() + d(0), kLeverMin, kLeverMax);
-    slip_k_ = std::clamp(slip_k_ + d(1), -kSlipMax, kSlipMax);
-    P_lk_ -= Kg * J * P_lk_;
-    P_lk_ = 0.5 * (P_lk_ + P_lk_.transpose());
-    P_lk_(0, 0) = std::max(P_lk_(0, 0), 1e-6);
-    P_lk_(1, 1) = std::max(P_lk_(1, 1), 1e-12);
   }
 
   // ---------- vehicle speed aiding (models/vehicle_speed.hpp) ----------
@@ -656,14 +618,11 @@ class Engine {
   SpeedScaleEstimator speed_scale_;
   double last_speed_time_ = -1e300;
   double speed_gate_ = 0.0;
-  // the forward lever arm
-  Eigen::Matrix2d P_lk_ = Eigen::Matrix2d::Identity();  // covariance of (l_x m, k rad per m/s^2), update_lever_arm
+  // the lever arm and the side-slip when not estimated (consider_noise)
+  Eigen::Matrix2d P_lk0_ = Eigen::Matrix2d::Identity();  // prior covariance of (l_x m, k rad per m/s^2)
   double consider_scale_ = 1.0;     // the NHC noise's correlation factor 2 tau / dt (consider_noise)
   bool consider_now_ = false;        // the lever arm and side-slip considered in this pseudo epoch's NHC
   double last_fix_time_ = -1e300;    // s: the newest fix handed to the filter (accepted or not)
-  double slip_k_ = 0.0;                                    // rad per m/s^2: the rear axle's side-slip per a_lat
-  static constexpr double kSlipMax = 20.0 * kDeg / 9.80665;  // a car's is 2-6 deg/g
-  static constexpr double kLeverMin = -2.0, kLeverMax = 5.0;  // m: where a phone in a car can be ahead of the axle
 
   mutable NavEpoch epoch_;
   mutable bool derive_pending_ = false;  // epoch_'s derived outputs are stale (derive_now)

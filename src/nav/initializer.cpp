@@ -26,6 +26,7 @@ InitOptions InitOptions::from(const FilterConfig& c) {
   o.acc_bias_sd = c.acc_bias_sd0;
   o.gyro_bias_sd = c.gyro_bias_sd0;
   o.lever_arm_b = c.lever_arm_b;
+  o.axle_sd = Vec3(c.lever_arm_sd0, c.lever_arm_z_sd0, c.side_slip_sd0);
   o.noise = FixNoise::from(c);
   return o;
 }
@@ -198,6 +199,7 @@ bool Initializer::initial_state(const GnssFix& fx, double t_now, double offset,
   st.course_sd = course_sd;
   st.acc_bias_sd = opt_.acc_bias_sd;
   st.gyro_bias_sd = opt_.gyro_bias_sd;
+  st.axle_sd = opt_.axle_sd;
   st.from_positions = from_positions;
   return true;
 }

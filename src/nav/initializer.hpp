@@ -29,6 +29,7 @@ struct InitOptions {
   double position_baseline_s = 0.0, sparse_baseline_s = 0.0;  // s: chords for fixes without speed and course
   double acc_bias_sd = 0.0, gyro_bias_sd = 0.0;  // priors of the biases
   Vec3 lever_arm_b = Vec3::Zero();
+  Vec3 axle_sd = Vec3::Zero();  // priors of the rear-axle block (l_x m, l_z m, k rad per m/s^2): lever-arm layout
   FixNoise noise;
   static InitOptions from(const FilterConfig& c);
 };
@@ -41,6 +42,7 @@ struct InitialState {
   double pos_sd_h = 0.0, pos_sd_v = 0.0, vel_sd = 0.0;  // m, m, m/s
   double level_sd = 0.0, vehicle_level_sd = 0.0, course_sd = 0.0;  // rad
   double acc_bias_sd = 0.0, gyro_bias_sd = 0.0;
+  Vec3 axle_sd = Vec3::Zero();           // the rear-axle block's (lever-arm layout)
   bool from_positions = false;           // the velocity from two position fixes
   bool level_from_quiet_window = false;  // roll and pitch from a quiet window (else the trailing one, wider)
 };
@@ -104,6 +106,7 @@ Eigen::Matrix<double, L::N, L::N> initial_covariance(const InitialState& st, con
   }
   P.template block<3, 3>(L::BA, L::BA).diagonal().setConstant(st.acc_bias_sd * st.acc_bias_sd);
   P.template block<3, 3>(L::BG, L::BG).diagonal().setConstant(st.gyro_bias_sd * st.gyro_bias_sd);
+  if constexpr (L::has_axle) P.template block<3, 3>(L::AXL, L::AXL).diagonal() = st.axle_sd.cwiseAbs2();
   return P;
 }
 

@@ -24,6 +24,11 @@
 //     d omega_z the z row of d omega_tb_b above. At the phone a turn's lateral velocity is omega_z (l_x - k v_x^2):
 //     the lever arm and the slip are told apart by turns taken at different speeds. d h / d k = (v_x^2 omega_z, 0)
 //     (nhc_slip_J_k). k = 0 gives nhc_lever exactly.
+//  NHC with the rear-axle block estimated (the lever-arm filter, error_state.hpp Block::Axle = (l_x, l_z, k)):
+//     h and the first four blocks as nhc_lever_slip at k = x.slip_k; with d v_tp_b / d l_b = -[omega_tb_b]x,
+//       d h / d l_x = (-w_z, w_y),   d h / d l_z = (w_x - 2 k v_x w_z w_y, 0),   d h / d k = (v_x^2 w_z, 0)
+//     (w = omega_tb_b, v = v_tp_b; d v_x / d l_x = 0, d v_x / d l_z = -w_y). l_y is not in the block: it moves
+//     the phone's forward velocity, which the NHC does not see, and its vertical term w_x l_y is a roll rate's.
 //  Zero roll (eq. 9, 13b): h = roll of C_t_b = atan2(c32, c33) (ZYX), C_t_b = C_t_s C_s_b.
 //     dpsi_tb = dpsi_ts + C^_t_s dpsi_sb (eq. 27 with our sign); left perturbation of row 3 of C_t_b:
 //     d c3^T = [-d2, d1, 0] C^_t_b, so d roll = (c33 d c32 - c32 d c33)/(c32^2 + c33^2).
@@ -56,6 +61,10 @@ Linearization<2, 4> nhc_lever_slip(const Nominal& x, const Vec3& gyro_raw_s, dou
 Eigen::Vector2d nhc_lever_slip_predict(const Nominal& x, const Vec3& gyro_raw_s, double k);
 /// d h / d k of nhc_lever_slip (rows y, z).
 Eigen::Vector2d nhc_slip_J_k(const Nominal& x, const Vec3& gyro_raw_s);
+
+/// NHC at the reference point with the rear-axle block (l_x, l_z, k) as error states: x.l_b, x.slip_k.
+Linearization<2, 5> nhc_axle(const Nominal& x, const Vec3& gyro_raw_s, double sigma_mps);
+Eigen::Vector2d nhc_axle_predict(const Nominal& x, const Vec3& gyro_raw_s);
 
 Linearization<1, 2> zero_roll(const Nominal& x, double sigma_rad);
 double vehicle_roll(const Nominal& x);
