@@ -209,6 +209,9 @@ void BM_StandardEpoch_Dense(benchmark::State& s) { epoch_bench<StandardLayout>(s
 void BM_StandardEpoch_Fast(benchmark::State& s) { epoch_bench<StandardLayout>(s, false); }
 BENCHMARK(BM_AlignedEpoch_Dense);
 BENCHMARK(BM_AlignedEpoch_Fast);
+// The aligned filter with the rear-axle block (21 states, pseudo.estimate_lever_arm).
+void BM_LeverEpoch_Fast(benchmark::State& s) { epoch_bench<LeverLayout>(s, false); }
+BENCHMARK(BM_LeverEpoch_Fast);
 BENCHMARK(BM_StandardEpoch_Dense);
 BENCHMARK(BM_StandardEpoch_Fast);
 
@@ -251,6 +254,14 @@ void BM_NavigatorEpoch(benchmark::State& state) {
   navigator_bench(state, default_config(), [](NavStatus s) { return s == NavStatus::Nav || s == NavStatus::Aligning; });
 }
 BENCHMARK(BM_NavigatorEpoch);
+
+// The same with the rear-axle block estimated (pseudo.estimate_lever_arm: the 21-state LeverLayout).
+void BM_NavigatorEpoch_LeverArm(benchmark::State& state) {
+  FilterConfig c = default_config();
+  c.estimate_lever_arm = true;
+  navigator_bench(state, c, [](NavStatus s) { return s == NavStatus::Nav || s == NavStatus::Aligning; });
+}
+BENCHMARK(BM_NavigatorEpoch_LeverArm);
 
 void BM_BankEpoch(benchmark::State& state) {
   FilterConfig c = default_config();

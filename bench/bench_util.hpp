@@ -99,6 +99,7 @@ struct FilterDriver {
       const int i = L::index(static_cast<Block>(b));
       for (int j = 0; j < 3; ++j) P(i + j, i + j) = s[b] * s[b];
     }
+    if constexpr (L::has_axle) P.template block<3, 3>(L::AXL, L::AXL).diagonal() << 4.0, 0.25, 1e-4;
     f.ekf.P = P;
     g = 0;
     while (g < d->gnss.fixes.size() && d->gnss.fixes[g].time <= d->imu.samples[k].time + 1e-9) ++g;
@@ -122,11 +123,17 @@ struct FilterDriver {
     }
   }
 
-  void pseudo() {
-    // As the navigator: NHC and zero roll in one update when moving, zero roll alone otherwise.
-    if (f.x.nav.v_ts_t.norm() >= cfg.pseudo_min_speed)
-      f.apply_two(models::nhc(f.x, cfg.nhc_sd), 0.0, Model::Nhc, models::zero_roll(f.x, cfg.roll_sd), 0.0, Model::Roll);
-    else
+  void pseudo(const ImuSample& s) {
+    // As the navigator: NHC and zero roll in one update when moving, zero roll alone otherwise; with the rear-axle
+    // block, the NHC at the axle (models::nhc_axle).
+    if (f.x.nav.v_ts_t.norm() >= cfg.pseudo_min_speed) {
+      if constexpr (L::has_axle)
+        f.apply_two(models::nhc_axle(f.x, s.omega_is_s, cfg.nhc_sd), 0.0, Model::Nhc,
+                    models::zero_roll(f.x, cfg.roll_sd), 0.0, Model::Roll);
+      else
+        f.apply_two(models::nhc(f.x, cfg.nhc_sd), 0.0, Model::Nhc, models::zero_roll(f.x, cfg.roll_sd), 0.0,
+                    Model::Roll);
+    } else
       f.apply(models::zero_roll(f.x, cfg.roll_sd), 0.0, Model::Roll);
   }
 
@@ -143,7 +150,7 @@ struct FilterDriver {
     if constexpr (L::has_mount) {
       if (s1.time - last_pseudo >= 1.0 / cfg.pseudo_rate_hz - 1e-6) {
         last_pseudo = s1.time;
-        pseudo();
+        pseudo(s1);
       }
     }
     ++k;

@@ -59,6 +59,7 @@ Eigen::Matrix<double, L::N, 1> typical_sd() {
     if (i < 0) continue;
     for (int j = 0; j < 3; ++j) sd(i + j) = s[b];
   }
+  if constexpr (L::has_axle) sd.template segment<3>(L::AXL) << 1.0, 0.3, 0.005;  // m, m, rad per m/s^2
   return sd;
 }
 
@@ -125,6 +126,7 @@ TEST(FastVsDense, PredictAligned) { check_predict<AlignedLayout>(false); }
 TEST(FastVsDense, PredictStandard) { check_predict<StandardLayout>(false); }
 TEST(FastVsDense, PredictAlignedGaussMarkov) { check_predict<AlignedLayout>(true); }
 TEST(FastVsDense, PredictStandardGaussMarkov) { check_predict<StandardLayout>(true); }
+TEST(FastVsDense, PredictLeverArm) { check_predict<LeverLayout>(false); }
 
 TEST(FastVsDense, EveryUpdateAndTheRetraction) {
   using L = AlignedLayout;
@@ -279,6 +281,10 @@ struct Driver {
       if (i < 0) continue;
       for (int j = 0; j < 3; ++j) P(i + j, i + j) = sd[b] * sd[b];
     }
+    if constexpr (L::has_axle) {  // a lever arm to estimate: the drive's phone sits at the axle
+      f.x.l_b = Vec3(0.8, 0.0, -0.3);
+      P.template block<3, 3>(L::AXL, L::AXL).diagonal() << 1.0, 0.09, 2.5e-5;
+    }
     k = k0;
     while (g < s.gnss.fixes.size() && s.gnss.fixes[g].time <= s.imu.samples[k].time + 1e-9) ++g;
     last_pseudo = s.imu.samples[k].time;
@@ -304,10 +310,14 @@ struct Driver {
     if constexpr (L::has_mount) {
       if (s1.time - last_pseudo >= 1.0 / cfg.pseudo_rate_hz - 1e-6) {
         last_pseudo = s1.time;
-        if (f.x.nav.v_ts_t.norm() >= cfg.pseudo_min_speed)
-          f.apply_two(models::nhc(f.x, cfg.nhc_sd), 0.0, Model::Nhc, models::zero_roll(f.x, cfg.roll_sd), 0.0,
-                      Model::Roll);
-        else
+        if (f.x.nav.v_ts_t.norm() >= cfg.pseudo_min_speed) {
+          if constexpr (L::has_axle)
+            f.apply_two(models::nhc_axle(f.x, s1.omega_is_s, cfg.nhc_sd), 0.0, Model::Nhc,
+                        models::zero_roll(f.x, cfg.roll_sd), 0.0, Model::Roll);
+          else
+            f.apply_two(models::nhc(f.x, cfg.nhc_sd), 0.0, Model::Nhc, models::zero_roll(f.x, cfg.roll_sd), 0.0,
+                        Model::Roll);
+        } else
           f.apply(models::zero_roll(f.x, cfg.roll_sd), 0.0, Model::Roll);
       }
     }
@@ -351,7 +361,7 @@ void check_drive(double rate_hz, double duration_s, double cov_period = 0.0) {
   EXPECT_NEAR(fast.f.log_likelihood, ref.f.log_likelihood, 1e-9 * std::abs(ref.f.log_likelihood));
   std::printf("  %s filter, %g Hz, covariance span %g s: max rel ||dP|| %.2e, max |dP_ij|/(sd_i sd_j) %.2e, max |d pos| %.2e m, "
               "max |dx_i|/sd_i %.2e\n",
-              L::has_mount ? "aligned" : "standard", rate_hz, cov_period, worst_p, worst_corr, worst_pos, worst_rest);
+              L::has_axle ? "lever-arm" : L::has_mount ? "aligned" : "standard", rate_hz, cov_period, worst_p, worst_corr, worst_pos, worst_rest);
 }
 
 }  // namespace
@@ -359,6 +369,7 @@ void check_drive(double rate_hz, double duration_s, double cov_period = 0.0) {
 TEST(FastVsDense, AlignedDrive20Hz) { check_drive<AlignedLayout>(20.0, 600.0); }
 TEST(FastVsDense, AlignedDrive100Hz) { check_drive<AlignedLayout>(100.0, 300.0); }
 TEST(FastVsDense, StandardDrive20Hz) { check_drive<StandardLayout>(20.0, 600.0); }
+TEST(FastVsDense, LeverArmDrive100HzDeferredCovariance) { check_drive<LeverLayout>(100.0, 300.0, 0.05); }
 // The deferred covariance propagation (Filter::cov_period, imu.cov_rate_hz) has a dense reference too.
 TEST(FastVsDense, AlignedDrive100HzDeferredCovariance) { check_drive<AlignedLayout>(100.0, 300.0, 0.05); }
 
@@ -428,4 +439,41 @@ TEST(FastVsDense, RecorderGetsTheDensePhi) {
   ASSERT_EQ(rb.calls, 1);
   EXPECT_LT(rel_diff<18>(ra.phi, rb.phi), 1e-13);
   EXPECT_LT(rel_diff<18>(a.ekf.P, b.ekf.P), 1e-12);
+}
+
+// The lever arm put back to its prior (Filter::reset_lever_arm, the handling detector's when a phone was moved):
+// l_x and l_z take the configured values, their rows and columns of P are the prior's alone (nothing of the old
+// place is kept), the slip (the car's) and every other entry are left as they were, and the smoother's recorder is
+// told of the edit.
+TEST(FastVsDense, LeverArmResetIsANamedCovarianceEdit) {
+  using L = LeverLayout;
+  struct Edits : StepRecorder<21> {
+    int resets = 0;
+    void on_predict(double, const Nominal&, const MatN&, const MatN&) override {}
+    void on_epoch_end(double, const Nominal&, const MatN&) override {}
+    void on_covariance_edit(CovEdit e) override { resets += e == CovEdit::Reset; }
+  } rec;
+  std::mt19937_64 rng(8);
+  Filter<L> f;
+  f.x = random_state(rng);
+  f.x.l_b = Vec3(1.7, 0.3, -0.6);
+  f.x.slip_k = 0.006;
+  f.ekf.P = random_spd<21>(rng, typical_sd<L>());
+  const auto P0 = f.ekf.P;
+  f.recorder = &rec;
+  f.reset_lever_arm(Vec3(0.5, 0.3, -0.2), 2.0, 0.5);
+  EXPECT_EQ(rec.resets, 1);
+  EXPECT_EQ(f.x.l_b, Vec3(0.5, 0.3, -0.2));
+  EXPECT_EQ(f.x.slip_k, 0.006);
+  for (int i = 0; i < L::N; ++i)
+    for (int j = 0; j < L::N; ++j) {
+      const bool lever_i = i == L::AXL || i == L::AXL + 1, lever_j = j == L::AXL || j == L::AXL + 1;
+      if (!lever_i && !lever_j) {
+        EXPECT_EQ(f.ekf.P(i, j), P0(i, j));
+      } else if (i != j) {
+        EXPECT_EQ(f.ekf.P(i, j), 0.0) << i << ", " << j;
+      }
+    }
+  EXPECT_EQ(f.ekf.P(L::AXL, L::AXL), 4.0);
+  EXPECT_EQ(f.ekf.P(L::AXL + 1, L::AXL + 1), 0.25);
 }

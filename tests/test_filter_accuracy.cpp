@@ -189,13 +189,14 @@ TEST(FilterAccuracy, LeverArmAndSideSlipKeepTheSdsHonest) {
   EXPECT_LE(mean, hi);
 }
 
-// The forward lever arm estimated (pseudo.estimate_lever_arm) on drives with a lever arm of 0.5-2.5 m and side-slip
-// of 2-6 deg/g, fixes on time, 16 seeds (PHONENAV_TEST_SCALE: fewer, at least 6): the reported SD is honest, the
-// z-scores' RMS below 2 (it was 5 before the SD counted the NHC residuals' correlation: docs/conventions.md,
-// "Lever arm"), and the estimate is better than the prior (median error below 0.4 m; the 0.3 m is not met).
-TEST(FilterAccuracy, LeverArmEstimateSdIsHonest) {
+// The lever arm estimated (pseudo.estimate_lever_arm: the rear-axle block as error states of the 21-state filter)
+// on drives with a lever arm of 0.5-2.5 m and side-slip of 2-6 deg/g, fixes on time, 10 minutes with turns, 16
+// seeds (PHONENAV_TEST_SCALE: fewer, at least 6): the forward component within 0.3 m on every drive (the issue's
+// target; 0.08 m median on these seeds), its SD honest (z-scores' RMS 0.95 here), and the slip's too. The decoupled
+// estimate beside an 18-state EKF, before, missed 0.3 m on 5 of 16 such drives (median 0.20 m, low by a quarter).
+TEST(FilterAccuracy, LeverArmEstimatedWithin30cm) {
   const int kSeeds = phonenav::test_support::scaled(16, 6);
-  std::vector<double> err(kSeeds), z(kSeeds);
+  std::vector<double> err(kSeeds), z(kSeeds), zk(kSeeds);
   parallel_for(kSeeds, [&](int i) {
     sim::Scenario sc = sim::default_scenario();
     sc.lever_arm_x_range_m = std::array<double, 2>{0.5, 2.5};
@@ -210,20 +211,25 @@ TEST(FilterAccuracy, LeverArmEstimateSdIsHonest) {
     const RunResult r = run_filter(s.imu, s.gnss, cfg);
     err[i] = r.summary.lever_arm_b.x() - one.lever_arm_m[0];
     z[i] = err[i] / r.summary.lever_arm_x_sd;
+    zk[i] = (r.summary.side_slip - one.side_slip_deg_per_g * kDeg / 9.80665) / r.summary.side_slip_sd;
   });
-  double z2 = 0.0;
+  double z2 = 0.0, zk2 = 0.0;
   std::vector<double> a;
   for (int i = 0; i < kSeeds; ++i) {
-    std::printf("seed %d: lever arm error %+.2f m, z %+.2f\n", 9300 + i, err[i], z[i]);
+    std::printf("seed %d: lever arm error %+.2f m, z %+.2f; slip z %+.2f\n", 9300 + i, err[i], z[i], zk[i]);
     z2 += z[i] * z[i];
+    zk2 += zk[i] * zk[i];
     a.push_back(std::abs(err[i]));
   }
   std::sort(a.begin(), a.end());
-  const double zrms = std::sqrt(z2 / kSeeds), med = a[a.size() / 2];
-  std::printf("lever arm: median |error| %.2f m, z RMS %.2f\n", med, zrms);
-  EXPECT_LT(zrms, 2.0);
-  EXPECT_GT(zrms, 0.25);  // and not so wide as to say nothing (0.47 on these seeds)
-  EXPECT_LT(med, 0.4);
+  const double zrms = std::sqrt(z2 / kSeeds), zkrms = std::sqrt(zk2 / kSeeds), med = a[a.size() / 2];
+  std::printf("lever arm: median |error| %.2f m, worst %.2f m, z RMS %.2f; slip z RMS %.2f\n", med, a.back(), zrms,
+              zkrms);
+  EXPECT_LE(a.back(), 0.3);
+  EXPECT_LT(med, 0.15);
+  EXPECT_LT(zrms, 1.6);
+  EXPECT_GT(zrms, 0.4);  // and not so wide as to say nothing
+  EXPECT_LT(zkrms, 2.0);
 }
 
 // Fixes stamped late (a fused phone location describes the car up to 2 s before its stamp), the default

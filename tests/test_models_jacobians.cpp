@@ -152,7 +152,8 @@ TEST(Jacobians, NhcAxleBlock) {
     expect_close(lin.H, numeric<decltype(lin), decltype(h), LeverLayout>(x, lin, h, 1e-6), 1e-6, "nhc_axle");
     EXPECT_NEAR(lin.r(0), -models::nhc_axle_predict(x, gyro)(0), 1e-12);
     const auto s = models::nhc_lever_slip(x, gyro, x.slip_k, 0.1);
-    EXPECT_EQ(Eigen::MatrixXd(lin.H.leftCols<12>()), Eigen::MatrixXd(s.H));
+    expect_close(lin.H.leftCols<12>(), s.H, 1e-12, "nhc_axle vs nhc_lever_slip");
+    EXPECT_NEAR((lin.r - s.r).norm(), 0.0, 1e-12);
     EXPECT_GT(lin.H.col(13).cwiseAbs().maxCoeff(), 0.0);
   }
 }

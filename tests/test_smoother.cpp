@@ -915,3 +915,38 @@ TEST(Smoother, CliRunSmooth) {
 }
 
 }  // namespace
+
+// The lever-arm filter (pseudo.estimate_lever_arm: 21 states, the rear-axle block estimated) smooths like the
+// aligned one: its records carry the axle block, the adjoint form equals RTS on it, and the constants the forward
+// filter learns over the drive (the lever arm, the slip) are carried back to its start, where the forward filter
+// did not know them yet.
+TEST(Smoother, LeverArmFilterSmoothsTheAxleBlockBack) {
+  sim::Scenario sc = sim::default_scenario();
+  sc.lever_arm_m = {1.6, 0.2, -0.4};
+  sc.side_slip_deg_per_g = 4.0;
+  const sim::SimOutput sim = sim::simulate(sc, 31);
+  FilterConfig cfg = default_config();
+  cfg.estimate_lever_arm = true;
+  RunOptions ro;
+  ro.output_rate_hz = 1.0;
+  const RunResult f = run_filter(sim.imu, sim.gnss, cfg, ro);
+  SmoothOptions rts;
+  rts.form = SmootherForm::Rts;
+  const RunResult s = run_smoothed(sim.imu, sim.gnss, cfg, ro, nullptr, {});
+  const RunResult r = run_smoothed(sim.imu, sim.gnss, cfg, ro, nullptr, rts);
+  ASSERT_EQ(f.epochs.size(), s.epochs.size());
+  const RowsDiff rd = compare_rows(s, r, FilterKind::Aligned);
+  EXPECT_LT(rd.dpos, 0.1);
+  EXPECT_LT(rd.datt, 5e-4);
+  const double lx = sc.lever_arm_m[0];
+  EXPECT_NEAR(f.summary.lever_arm_b.x(), lx, 0.3);
+  std::size_t i = 0;  // the first row once the bank has ended and a minute more
+  while (i < f.epochs.size() && !(f.epochs[i].status == NavStatus::Nav && f.epochs[i].time > 120.0)) ++i;
+  ASSERT_LT(i, f.epochs.size());
+  const double err_f = f.epochs[i].x.l_b.x() - lx, err_s = s.epochs[i].x.l_b.x() - lx;
+  std::printf("lever arm %.2f m at t = %.0f s: forward %+.2f m, smoothed %+.2f m; at the end %+.2f m\n", lx,
+              f.epochs[i].time, err_f, err_s, f.summary.lever_arm_b.x() - lx);
+  EXPECT_NEAR(s.epochs[i].x.l_b.x(), s.epochs.back().x.l_b.x(), 0.05);  // a constant: smoothed flat
+  EXPECT_LT(std::abs(err_s), std::abs(err_f));
+  EXPECT_NEAR(s.epochs[i].x.slip_k, f.summary.side_slip, 0.2 * std::abs(f.summary.side_slip) + 1e-4);
+}

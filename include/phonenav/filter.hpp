@@ -338,6 +338,23 @@ class Filter {
     if (recorder) recorder->on_covariance_edit(CovEdit::Reset);
   }
 
+  /// The lever arm's estimated components (the rear-axle block's l_x, l_z) re-initialized to l_b_prior with the
+  /// prior SDs and no correlation with anything (the phone was moved: nothing of the old place carries across).
+  void reset_lever_arm(const Vec3& l_b_prior, double sd_x, double sd_z) {
+    static_assert(L::has_axle, "only the lever-arm layout estimates the lever arm");
+    flush_predict();
+    x.l_b.x() = l_b_prior.x();
+    x.l_b.z() = l_b_prior.z();
+    MatN& P = ekf.P;
+    for (int i = 0; i < 2; ++i) {
+      P.row(L::AXL + i).setZero();
+      P.col(L::AXL + i).setZero();
+    }
+    P(L::AXL, L::AXL) = sd_x * sd_x;
+    P(L::AXL + 1, L::AXL + 1) = sd_z * sd_z;
+    if (recorder) recorder->on_covariance_edit(CovEdit::Reset);
+  }
+
   /// The covariance predict of a step the nominal took without the IMU at a standstill (the navigator's hold):
   /// Phi = I + dt E_RV (position advanced along the velocity), P <- Phi P Phi^T + diag(q). Counts an epoch; the
   /// recorder gets it as a predict ending at t1.

@@ -119,21 +119,40 @@ Eigen::Vector2d nhc_axle_predict(const Nominal& x, const Vec3& gyro_raw_s) {
 }
 
 Linearization<2, 5> nhc_axle(const Nominal& x, const Vec3& gyro_raw_s, double sigma_mps) {
-  const Linearization<2, 4> a = nhc_lever_slip(x, gyro_raw_s, x.slip_k, sigma_mps);
+  // nhc_lever_slip's rows and blocks at k = x.slip_k, written out so that the rates are formed once (this runs at
+  // the pseudo-observation rate on every filter of the default configuration).
   Linearization<2, 5> m;
   m.blocks = {Block::Vel, Block::PsiTs, Block::PsiSb, Block::Bg, Block::Axle};
-  m.H.leftCols<12>() = a.H;
-  m.r = a.r;
-  m.R = a.R;
+  const Mat3 C_s_t = x.nav.C_t_s.transpose();
+  const Vec3 v_s = C_s_t * x.nav.v_ts_t;
   Vec3 w_it;
-  const Vec3 w_b = x.C_b_s * omega_ts_s(x, gyro_raw_s, w_it);
-  const Vec3 v_b = x.C_b_s * (x.nav.C_t_s.transpose() * x.nav.v_ts_t) - w_b.cross(x.l_b);
-  const double k = x.slip_k, vx = v_b.x();
+  const Vec3 w_s = omega_ts_s(x, gyro_raw_s, w_it);
+  const Vec3 w_b = x.C_b_s * w_s;
+  const Vec3 v_b = x.C_b_s * v_s - w_b.cross(x.l_b);
+  const Mat3 C_b_t = x.C_b_s * C_s_t;
+  const Mat3 Lx = skew(x.l_b);
+  // The 3x12 Jacobian of v_tp_b (reference_velocity_b) and the z row of d omega_tb_b (nhc_lever_slip).
+  Eigen::Matrix<double, 3, 12> J;
+  const Mat3 Cw_it = C_b_t * skew(w_it), Cw_s = x.C_b_s * skew(w_s);
+  J.block<3, 3>(0, 0) = C_b_t;
+  J.block<3, 3>(0, 3) = C_b_t * skew(x.nav.v_ts_t) - Lx * Cw_it;
+  J.block<3, 3>(0, 6) = x.C_b_s * skew(v_s) + Lx * Cw_s;
+  J.block<3, 3>(0, 9) = -Lx * x.C_b_s;
+  Eigen::Matrix<double, 1, 12> dwz;
+  dwz.segment<3>(0).setZero();
+  dwz.segment<3>(3) = -Cw_it.row(2);
+  dwz.segment<3>(6) = Cw_s.row(2);
+  dwz.segment<3>(9) = -x.C_b_s.row(2);
+  const double k = x.slip_k, vx = v_b.x(), wz = w_b.z();
+  m.H.leftCols<12>() = J.bottomRows<2>();
+  m.H.block<1, 12>(0, 0) += k * (2.0 * vx * wz * J.row(0) + vx * vx * dwz);
   // d v_tp_b / d l_b = -[omega_tb_b]x: its x column (0, -w_z, w_y), its z column (-w_y, w_x, 0); the slip term
   // k v_x^2 w_z of row y adds 2 k v_x w_z d v_x.
-  m.H.col(12) << -w_b.z(), w_b.y();
-  m.H.col(13) << w_b.x() - 2.0 * k * vx * w_b.z() * w_b.y(), 0.0;
-  m.H.col(14) << vx * vx * w_b.z(), 0.0;
+  m.H.col(12) << -wz, w_b.y();
+  m.H.col(13) << w_b.x() - 2.0 * k * vx * wz * w_b.y(), 0.0;
+  m.H.col(14) << vx * vx * wz, 0.0;
+  m.r = -Eigen::Vector2d(v_b.y() + k * vx * vx * wz, v_b.z());
+  m.R = Eigen::Matrix2d::Identity() * (sigma_mps * sigma_mps);
   return m;
 }
 

@@ -51,6 +51,9 @@ struct HandlingOptions {
   double gyro_arw = 0.0, acc_vrw = 0.0;  // the IMU's white noise (thresholds above the averages' noise)
   double min_speed = 0.0;      // m/s: a course from the velocity at least this fast (init.min_speed_mps)
   double vehicle_level_sd = 0.0, course_sd = 0.0;  // rad: the re-estimated vehicle attitude's SDs (init)
+  // The phone's lever arm it is put back to when it moved (lever-arm layout): the configured one and its priors.
+  Vec3 lever_arm_b = Vec3::Zero();
+  double lever_sd_x = 0.0, lever_sd_z = 0.0;  // m
   RelativeYawOptions rel_yaw;
 
   static HandlingOptions from(const FilterConfig& c) {
@@ -73,6 +76,9 @@ struct HandlingOptions {
     o.settle_s = c.hd_settle_s;
     o.still_dist = c.hd_still_dist;
     o.same_deg = c.hd_same_deg;
+    o.lever_arm_b = c.lever_arm_b;
+    o.lever_sd_x = c.lever_arm_sd0;
+    o.lever_sd_z = c.lever_arm_z_sd0;
     o.lookback_s = c.hd_lookback_s;
     o.onset_fraction = c.hd_onset_fraction;
     o.onset_margin_s = c.hd_onset_margin_s;
@@ -399,6 +405,9 @@ class HandlingDetector {
         f.inflate_diagonal(L::MNT, Vec3::Constant(change * change + kDeg * kDeg));
       } else {
         f.reset_mount(C_b_s_new, Ptb);
+        // A phone put down at another angle was put down at another place: the estimated lever arm is the old
+        // place's (the side-slip, the car's, is kept).
+        if constexpr (L::has_axle) f.reset_lever_arm(opt_.lever_arm_b, opt_.lever_sd_x, opt_.lever_sd_z);
       }
       if (static_cast<int>(j) == best) {
         change_best = unturned ? rel : change;
