@@ -82,10 +82,10 @@ struct FilterConfig {
   double pseudo_gate_prob = 0.0;        // 0: no gating of pseudo-observations
   double pseudo_min_speed = 1.0;        // m/s: below this NHC is skipped (heading of v ill-defined; ZUPT instead)
   // The phone's offset from the point where the NHC holds (the rear-axle centre), vehicle frame (forward, right,
-  // down), m (YAML pseudo.lever_arm_{x,y,z}_m). The forward component is estimated from the turns when
-  // estimate_lever_arm (docs/conventions.md, "Lever arm"); the other two are taken as given. Off by default: on
-  // the ideal simulated drives (no lever arm) the estimate wandered by up to 1.2 m and the vehicle yaw RMSE p90 grew
-  // from 0.24 to 0.34 deg.
+  // down), m (YAML pseudo.lever_arm_{x,y,z}_m). With estimate_lever_arm the filter is the 21-state one whose
+  // rear-axle block (forward and vertical component, side-slip) the EKF estimates from the turns (docs/conventions.md,
+  // "Lever arm"); l_y is taken as given. Off by default: on the realistic family the vehicle-attitude NEES left its
+  // band (3.55 -> 3.76 on 50 drives, band 2.36-3.72), which the consider noise below keeps.
   Vec3 lever_arm_b = Vec3::Zero();
   bool estimate_lever_arm = false;
   double lever_arm_sd0 = 2.0;           // m: prior SD of the forward component about lever_arm_b.x
