@@ -193,7 +193,7 @@ TEST(FilterAccuracy, LeverArmAndSideSlipKeepTheSdsHonest) {
 // on drives with a lever arm of 0.5-2.5 m and side-slip of 2-6 deg/g, fixes on time, 10 minutes with turns, 16
 // seeds (PHONENAV_TEST_SCALE: fewer, at least 6): the forward component within 0.3 m on every drive (the issue's
 // target; 0.08 m median on these seeds), its SD honest (z-scores' RMS 0.95 here), and the slip's too. The decoupled
-// estimate beside an 18-state EKF, before, missed 0.3 m on 5 of 16 such drives (median 0.20 m, low by a quarter).
+// estimate beside an 18-state EKF, before, missed 0.3 m on 5 of these 16 drives (median 0.22 m, worst 0.55 m).
 TEST(FilterAccuracy, LeverArmEstimatedWithin30cm) {
   const int kSeeds = phonenav::test_support::scaled(16, 6);
   std::vector<double> err(kSeeds), z(kSeeds), zk(kSeeds);

@@ -225,12 +225,11 @@ TEST(ReversingSim, SpeedGoesNegativeAndTheCourseFlips) {
 // ---------------------------------------------------------------------------------------------------------------
 // Navigator: the phone handled mid-drive
 
-TEST(Handling, MountReestimatedAfterEveryEventOver50Seeds) {
+static void every_event_over_50_seeds(const FilterConfig& cfg) {
   // The rows as the CLI and Python's run() report them: run_filter's output, in which a detection re-marks the
   // rows from the event's estimated onset on (run_stream.hpp). Every row is checked against the simulator's truth
   // of the event spans.
   const sim::Scenario sc = handling_scenario();
-  const FilterConfig cfg = default_config();
   int events = 0, good = 0, detected = 0, false_alarms = 0, valid_rows_in_events = 0, over_marked = 0, within_2s = 0;
   long rows_in_events = 0, remarked_rows = 0;
   double worst_latency = 0.0, sum_err = 0.0, worst_err = 0.0;
@@ -349,6 +348,16 @@ TEST(Handling, MountReestimatedAfterEveryEventOver50Seeds) {
     EXPECT_LE(valid_rows_in_events, rows_in_events / 100);
   }
   EXPECT_LE(false_alarms, 0);
+}
+
+TEST(Handling, MountReestimatedAfterEveryEventOver50Seeds) { every_event_over_50_seeds(default_config()); }
+
+// The same drives with the lever-arm filter (pseudo.estimate_lever_arm: 21 states, the lever arm put back to its
+// prior with each new mount): 99 of 99 detected, 0 false alarms, mount median 0.64 deg 60 s after the events.
+TEST(Handling, MountReestimatedAfterEveryEventWithTheLeverArmFilter) {
+  FilterConfig cfg = default_config();
+  cfg.estimate_lever_arm = true;
+  every_event_over_50_seeds(cfg);
 }
 
 TEST(Handling, PushStyleReMarkingEqualsRunFilter) {
