@@ -137,6 +137,8 @@ paper: build
 	$(CLI) montecarlo --realizations $(PAPER_DATA) --config $(PAPER_CFG) -o $(PAPER_OUT)/mc_saved
 	$(CLI) montecarlo --scenario scenarios/default.yaml --runs $(SIM_RUNS) --seed 1 -o $(PAPER_OUT)/mc_sim
 	$(CLI) montecarlo --scenario scenarios/realistic.yaml --runs 50 --seed 1 --settle 120 -o $(PAPER_OUT)/mc_realistic
+	$(CLI) montecarlo --scenario scenarios/lever_arm.yaml --runs 50 --seed 1 --settle 120 --config configs/lever-arm.yaml -o $(PAPER_OUT)/mc_lever
+	$(CLI) montecarlo --scenario scenarios/realistic.yaml --runs 50 --seed 1 --settle 120 --config configs/lever-arm.yaml -o $(PAPER_OUT)/mc_realistic_lever
 	$(CLI) outage --paper $(PAPER_DATA) --config $(PAPER_CFG) -o $(PAPER_OUT)/outage_paper
 	$(CLI) outage --paper $(PAPER_DATA) --generate $(PAPER_RUNS) --seed 1 --config $(PAPER_CFG) -o $(PAPER_OUT)/outage_paper_mc
 	$(CLI) outage --scenario scenarios/default.yaml --runs $(SIM_RUNS) --seed 1 -o $(PAPER_OUT)/outage_sim

@@ -10,6 +10,8 @@ Inputs under --in (each optional; a missing one leaves its rows marked "not run"
   mc_sim/results.json       simulated drives (scenarios/default.yaml)
   mc_realistic/results.json simulated realistic drives (scenarios/realistic.yaml: lever arm, side-slip, late and
                             fused fixes, IMU 10-400 Hz)
+  mc_lever/results.json     the lever-arm filter (configs/lever-arm.yaml) on scenarios/lever_arm.yaml
+  mc_realistic_lever/results.json  the same filter on the realistic drives
   outage_paper/results.json the authors' outage (68 s to the end, realizations 1-20)
   outage_paper_mc/results.json  the same outage on 100 fresh realizations (--generate)
   outage_sim/results.json   60 s windows from 240 s on simulated drives
@@ -110,6 +112,8 @@ def main():
     saved = load(a.indir, "mc_saved")
     sim = load(a.indir, "mc_sim")
     mcr = load(a.indir, "mc_realistic")
+    mcl = load(a.indir, "mc_lever")
+    mcrl = load(a.indir, "mc_realistic_lever")
     op = load(a.indir, "outage_paper")
     osim = load(a.indir, "outage_sim")
     oreal = load(a.indir, "outage_real")
@@ -369,6 +373,35 @@ def main():
                 "late, a fused-location lag of 0-1 s, speed and course held up to 2.5 s, an IMU at 10-400 Hz with "
                 "jitter; docs/simulator.md \"The real world\"")
 
+    # ---- the lever-arm filter ----
+    if mcl or mcrl:
+        w("## The lever arm estimated (configs/lever-arm.yaml)")
+        w("")
+        w("`pseudo.estimate_lever_arm: true`: the 21-state filter estimates the phone's forward (and vertical) offset "
+          "from the rear axle and the axle's side-slip from the turns (docs/conventions.md, \"Lever arm\"). The "
+          "forward lever arm at the end of each 10-minute drive against the simulated one, and the vehicle attitude "
+          "as above:")
+        w("")
+        w("| drives | runs | forward lever arm within 0.3 m | median / worst error (m) | mean error (m) | z-score RMS (lever arm / slip) | vehicle yaw RMSE median (deg) | NEES (band) |")
+        w("|---|---|---|---|---|---|---|---|")
+        for j, name in ((mcl, "lever arm 0.5-2.5 m and slip 2-6 deg/g, fixes on time (scenarios/lever_arm.yaml)"),
+                        (mcrl, "every effect of scenarios/realistic.yaml")):
+            la = g(j, "results", "lever_arm")
+            if not la:
+                continue
+            yaws = sorted(r["vehicle_rmse_after_settle_deg"]["yaw"] for r in j.get("per_run", [])
+                          if r.get("vehicle_rmse_after_settle_deg", {}).get("yaw") is not None)
+            med = (yaws[len(yaws) // 2] if len(yaws) % 2 else 0.5 * (yaws[len(yaws) // 2 - 1] + yaws[len(yaws) // 2])) if yaws else None
+            nees = g(j, "results", "nees_vehicle_attitude")
+            band = nees.get("band95_of_run_mean") if nees else None
+            w(f"| {name} | {la['runs']} | {la['x_within_0_3_m']} of {la['runs']} | {f2(la['x_median_abs_error_m'])} / "
+              f"{f2(la['x_max_abs_error_m'])} | {f2(la['x_mean_error_m'])} | {f2(la['x_z_rms'])} / {f2(la.get('side_slip_z_rms'))} | "
+              f"{f2(med, 3)} | {f2(nees.get('mean_after_settle') if nees else None)} ({f2(band[0]) if band else '–'}-{f2(band[1]) if band else '–'}) |")
+        w("")
+        w("With fixes late, the lever arm is limited by the GNSS time offset's error: an offset `e` off reads as a "
+          "lever arm `v e` longer (docs/conventions.md, \"Lever arm\").")
+        w("")
+
     # ---- outages ----
     if op or opmc or osim or oreal:
         w("## GNSS outages (Fig. 5)")
@@ -533,6 +566,7 @@ def main():
     for name, j in (("montecarlo, paper trajectory", mc), ("montecarlo, paper trajectory, smoothed", mcs),
                     ("montecarlo, saved realizations", saved),
                     ("montecarlo, simulated drives", sim), ("montecarlo, realistic simulated drives", mcr),
+                    ("montecarlo, lever-arm filter", mcl), ("montecarlo, realistic drives, lever-arm filter", mcrl),
                     ("outage, paper data", op),
                     ("outage, paper trajectory, fresh realizations", opmc), ("outage, simulated drives", osim),
                     ("outage, real drive", oreal)):
@@ -545,7 +579,7 @@ def main():
     w("Regenerate everything with `make paper` (figures into docs/figures/, this file). The exact commands run:")
     w("")
     w("```")
-    for j in (mc, saved, sim, mcr, op, opmc, osim, oreal):
+    for j in (mc, saved, sim, mcr, mcl, mcrl, op, opmc, osim, oreal):
         if j and j.get("command"):
             w(j["command"])
     cmds = os.path.join(a.indir, "commands.txt")

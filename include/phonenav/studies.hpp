@@ -20,6 +20,7 @@
 #include <cstdint>
 #include <functional>
 #include <nlohmann/json.hpp>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -45,6 +46,10 @@ struct Trial {
   Mat3 C_b_s = Mat3::Identity();  // v_b = C_b_s v_s (docs/conventions.md)
   Vec3 acc_bias_b = Vec3::Zero(), gyro_bias_b = Vec3::Zero();  // vehicle-frame draws (paper model), if known
   Vec3 acc_bias_s = Vec3::Zero(), gyro_bias_s = Vec3::Zero();  // the same in the phone frame
+  // The phone's lever arm from the rear axle (b frame, m) and the axle's side-slip (rad per m/s^2), when known
+  // (simulated trials); NaN otherwise.
+  Vec3 lever_arm_b = Vec3::Constant(std::numeric_limits<double>::quiet_NaN());
+  double side_slip = std::numeric_limits<double>::quiet_NaN();
   std::string reference_output;  // the authors' reference_output.csv for this trial (saved realizations), or ""
 };
 

@@ -108,6 +108,8 @@ struct RunRecord {
   NavSummary summary;
   bool has_mount = false;
   Euler mount_true;
+  Vec3 lever_true = Vec3::Constant(kNaN);  // Trial::lever_arm_b
+  double slip_true = kNaN;
 };
 
 /// Per-bin sums over runs.
@@ -435,6 +437,8 @@ RunRecord score_trial(const Trial& tr, int index, const FilterConfig& cfg, const
   rec.ours.resize(rec.K);
   rec.has_mount = tr.has_mount;
   if (tr.has_mount) rec.mount_true = euler_from_dcm(tr.C_b_s);
+  rec.lever_true = tr.lever_arm_b;
+  rec.slip_true = tr.side_slip;
   const double thr = deg2rad(opt.converge_deg);
   const TruthTrack track(tr.truth, 5.0);
 
@@ -604,6 +608,38 @@ MonteCarloResult run_montecarlo(const TrialSource& source, int runs, const Filte
     rp.push_back(&r);
   }
   j["results"] = stats_json(ours, so, rp, opt.grid_s, opt.settle_s, t_end, opt, runs, true);
+  // The estimated lever arm against the simulated one (pseudo.estimate_lever_arm; simulated trials).
+  {
+    std::vector<double> ae;
+    double sum_e = 0.0, z2 = 0.0, zk2 = 0.0;
+    long nk = 0;
+    for (const auto& r : recs) {
+      if (!(r.summary.lever_arm_x_sd > 0.0) || !std::isfinite(r.lever_true.x())) continue;
+      const double e = r.summary.lever_arm_b.x() - r.lever_true.x();
+      ae.push_back(std::abs(e));
+      sum_e += e;
+      z2 += (e / r.summary.lever_arm_x_sd) * (e / r.summary.lever_arm_x_sd);
+      if (std::isfinite(r.slip_true) && r.summary.side_slip_sd > 0.0) {
+        const double z = (r.summary.side_slip - r.slip_true) / r.summary.side_slip_sd;
+        zk2 += z * z;
+        ++nk;
+      }
+    }
+    if (!ae.empty()) {
+      const std::size_t n = ae.size();
+      std::sort(ae.begin(), ae.end());
+      const double median = n % 2 ? ae[n / 2] : 0.5 * (ae[n / 2 - 1] + ae[n / 2]);
+      j["results"]["lever_arm"] = {
+          {"runs", n},
+          {"x_within_0_3_m", std::count_if(ae.begin(), ae.end(), [](double a) { return a <= 0.3; })},
+          {"x_median_abs_error_m", median},
+          {"x_max_abs_error_m", ae.back()},
+          {"x_mean_error_m", sum_e / n},
+          {"x_z_rms", std::sqrt(z2 / n)},
+          {"side_slip_z_rms", nk > 0 ? json(std::sqrt(zk2 / nk)) : json(nullptr)},
+          {"note", "forward lever arm at the end of each run against the simulated one; z: error over the reported SD"}};
+    }
+  }
   // Truth-only references (zero estimate, running-mean roll bound), RMS over runs and time.
   {
     auto span = [&](double lo, const std::vector<double>& v) {
@@ -677,6 +713,14 @@ MonteCarloResult run_montecarlo(const TrialSource& source, int runs, const Filte
     p["time_offset_s"] = json_number(r.summary.time_offset);
     p["time_offset_estimate_s"] = json_number(r.summary.time_offset_estimate);
     p["failed"] = !(r2d(r.ours.final_mount_err) <= opt.fail_deg);
+    if (r.summary.lever_arm_x_sd > 0.0 && std::isfinite(r.lever_true.x())) {  // estimated (pseudo.estimate_lever_arm)
+      p["lever_arm_x_m"] = {{"estimate", r.summary.lever_arm_b.x()},
+                            {"sd", r.summary.lever_arm_x_sd},
+                            {"true", r.lever_true.x()}};
+      p["side_slip_deg_per_g"] = {{"estimate", r.summary.side_slip * 9.80665 / kDeg},
+                                  {"sd", r.summary.side_slip_sd * 9.80665 / kDeg},
+                                  {"true", json_number(r.slip_true * 9.80665 / kDeg)}};
+    }
     const double ro3[3] = {r2d(r.ours.rms_after[0]), r2d(r.ours.rms_after[1]), r2d(r.ours.rms_after[2])};
     p["vehicle_rmse_after_settle_deg"] = rpy(ro3);
     if (r.has_ref) {

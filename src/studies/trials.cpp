@@ -204,6 +204,17 @@ Trial trial_from_simulation(const sim::SimOutput& s, std::uint64_t seed, std::st
   tr.gyro_bias_s = s.gyro_bias_s;
   tr.acc_bias_b = s.C_b_s * s.acc_bias_s;
   tr.gyro_bias_b = s.C_b_s * s.gyro_bias_s;
+  // The lever arm and the slip as simulated: a family's draw (scenario.json "sampled") or the scenario's own value.
+  const nlohmann::json& sj = s.scenario_json;
+  auto value = [&](const char* key) -> const nlohmann::json* {
+    if (sj.contains("sampled") && sj["sampled"].contains(key)) return &sj["sampled"][key];
+    if (sj.contains("parameters") && sj["parameters"].contains(key)) return &sj["parameters"][key];
+    return nullptr;
+  };
+  if (const nlohmann::json* l = value("lever_arm_m"); l && l->is_array() && l->size() == 3)
+    tr.lever_arm_b = Vec3((*l)[0].get<double>(), (*l)[1].get<double>(), (*l)[2].get<double>());
+  if (const nlohmann::json* k = value("side_slip_deg_per_g"); k && k->is_number())
+    tr.side_slip = k->get<double>() * kDeg / 9.80665;
   return tr;
 }
 
