@@ -103,3 +103,13 @@ TEST(Config, TimeOffsetAndLeverArmKeys) {
   EXPECT_THROW(config_from_yaml_string("pseudo:\n  lever_arm_x_m: 20\n"), ConfigError);
   EXPECT_THROW(config_from_yaml_string("pseudo:\n  estimate_lever_arm: maybe\n"), ConfigError);
 }
+
+// The shipped lever-arm configuration (configs/lever-arm.yaml, make paper) is the defaults with the lever arm
+// estimated, nothing else.
+TEST(Config, LeverArmYamlIsTheDefaultsWithTheLeverArmEstimated) {
+  const FilterConfig c = load_config_yaml((phonenav::test_support::source_dir() / "configs/lever-arm.yaml").string());
+  EXPECT_TRUE(c.estimate_lever_arm);
+  FilterConfig d = default_config();
+  d.estimate_lever_arm = true;
+  EXPECT_EQ(config_to_yaml(c), config_to_yaml(d));
+}

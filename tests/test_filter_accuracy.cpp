@@ -189,25 +189,25 @@ TEST(FilterAccuracy, LeverArmAndSideSlipKeepTheSdsHonest) {
   EXPECT_LE(mean, hi);
 }
 
-// The lever arm estimated (pseudo.estimate_lever_arm: the rear-axle block as error states of the 21-state filter)
-// on drives with a lever arm of 0.5-2.5 m and side-slip of 2-6 deg/g, fixes on time, 10 minutes with turns, 16
+// The lever arm estimated (configs/lever-arm.yaml: the rear-axle block as error states of the 21-state filter)
+// on drives with a lever arm of 0.5-2.5 m and side-slip of 2-6 deg/g (scenarios/lever_arm.yaml), fixes on time,
+// 10 minutes with turns, 16
 // seeds (PHONENAV_TEST_SCALE: fewer, at least 6): the forward component within 0.3 m on every drive (the issue's
 // target; 0.08 m median on these seeds), its SD honest (z-scores' RMS 0.95 here), and the slip's too. The decoupled
 // estimate beside an 18-state EKF, before, missed 0.3 m on 5 of these 16 drives (median 0.22 m, worst 0.55 m).
 TEST(FilterAccuracy, LeverArmEstimatedWithin30cm) {
   const int kSeeds = phonenav::test_support::scaled(16, 6);
   std::vector<double> err(kSeeds), z(kSeeds), zk(kSeeds);
+  // The family of make paper's lever-arm study, and its configuration.
+  const sim::Scenario sc =
+      sim::load_scenario_yaml((phonenav::test_support::source_dir() / "scenarios" / "lever_arm.yaml").string());
+  const FilterConfig cfg =
+      load_config_yaml((phonenav::test_support::source_dir() / "configs" / "lever-arm.yaml").string());
+  ASSERT_TRUE(cfg.estimate_lever_arm);
   parallel_for(kSeeds, [&](int i) {
-    sim::Scenario sc = sim::default_scenario();
-    sc.lever_arm_x_range_m = std::array<double, 2>{0.5, 2.5};
-    sc.lever_arm_y_range_m = std::array<double, 2>{-0.4, 0.4};
-    sc.lever_arm_z_range_m = std::array<double, 2>{-0.8, -0.1};
-    sc.side_slip_range_deg_per_g = std::array<double, 2>{2.0, 6.0};
     const std::uint64_t seed = 9300 + static_cast<std::uint64_t>(i);
     const sim::Scenario one = sim::realize(sc, seed);
     const sim::SimOutput s = sim::simulate(one, seed);
-    FilterConfig cfg = default_config();
-    cfg.estimate_lever_arm = true;
     const RunResult r = run_filter(s.imu, s.gnss, cfg);
     err[i] = r.summary.lever_arm_b.x() - one.lever_arm_m[0];
     z[i] = err[i] / r.summary.lever_arm_x_sd;
