@@ -81,11 +81,25 @@ void derive_outputs(const Nominal& x, const Eigen::Matrix<double, L::N, L::N>& P
     // C_b_s = C^_b_s Exp(-dpsi_sb) = Exp(-C^_b_s dpsi_sb) C^_b_s: left perturbation -C_b_s dpsi_sb in b.
     const Mat3 Jm = J_euler_psi_left(x.C_b_s) * x.C_b_s;
     e.mount_sd = (Jm * Pmm * Jm.transpose()).diagonal().cwiseMax(0.0).cwiseSqrt();
-    DynamicsCov Pd;
     const int idx[4] = {L::PSI, L::MNT, L::BA, L::BG};
-    for (int a = 0; a < 4; ++a)
-      for (int b = 0; b < 4; ++b) Pd.template block<3, 3>(3 * a, 3 * b) = P.template block<3, 3>(idx[a], idx[b]);
-    e.dyn = vehicle_dynamics(x, Pd, imu);
+    if constexpr (L::has_axle) {
+      // The lever arm's l_x and l_z (the rear-axle block's first two) as l_b's x and z; l_y configured (0 variance).
+      DynamicsCovLever Pd = DynamicsCovLever::Zero();
+      int rows[14];
+      for (int a = 0; a < 4; ++a)
+        for (int k = 0; k < 3; ++k) rows[3 * a + k] = idx[a] + k;
+      rows[12] = L::AXL;
+      rows[13] = L::AXL + 1;
+      const int at[14] = {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 14};
+      for (int a = 0; a < 14; ++a)
+        for (int b = 0; b < 14; ++b) Pd(at[a], at[b]) = P(rows[a], rows[b]);
+      e.dyn = vehicle_dynamics(x, Pd, imu);
+    } else {
+      DynamicsCov Pd;
+      for (int a = 0; a < 4; ++a)
+        for (int b = 0; b < 4; ++b) Pd.template block<3, 3>(3 * a, 3 * b) = P.template block<3, 3>(idx[a], idx[b]);
+      e.dyn = vehicle_dynamics(x, Pd, imu);
+    }
   } else {
     e.vehicle = Euler{kNaN, kNaN, kNaN};
     e.mount = Euler{kNaN, kNaN, kNaN};

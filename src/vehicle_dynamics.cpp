@@ -82,6 +82,15 @@ DynamicsJacobian jacobian(const Terms& T, const Mat3& C_t_s) {
   J.block<1, 3>(3, 0) = Jw_ts.row(2);
   J.block<1, 3>(3, 3) = Jw_sb.row(2);
   J.block<1, 3>(3, 9) = -T.C_b_s.row(2);
+  // The lever arm's centripetal term c = w x (w x l) moves with the rate: dc = -([w x l]x + [w]x [l]x) dw, and
+  // a_b = ... - c, so the acceleration rows gain ([w x l]x + [w]x [l]x) dw (dw from the three blocks above).
+  if (!T.l_b.isZero()) {
+    const Vec3 w_b = T.C_b_s * T.w_ts_s;
+    const Mat3 Dc = skew(w_b.cross(T.l_b)) + skew(w_b) * skew(T.l_b);
+    J.block<3, 3>(0, 0) += Dc * Jw_ts;
+    J.block<3, 3>(0, 3) += Dc * Jw_sb;
+    J.block<3, 3>(0, 9) -= Dc * T.C_b_s;
+  }
   // C_t_b = Exp(dpsi_ts) Exp(C^_t_s dpsi_sb) C^_t_b: left perturbation dpsi_tb = dpsi_ts + C^_t_s dpsi_sb.
   const Eigen::Matrix<double, 2, 3> Je = J_roll_pitch_left(T.C_t_b);
   J.block<1, 3>(4, 0) = Je.row(1);  // grade = pitch
@@ -107,15 +116,23 @@ DynamicsJacobian dynamics_jacobian(const Nominal& x, const ImuSample& imu) {
   return jacobian(terms(x, imu), x.nav.C_t_s);
 }
 
-VehicleDynamics vehicle_dynamics(const Nominal& x, const DynamicsCov& P, const ImuSample& imu,
-                                 const DynamicsNoise& noise) {
-  VehicleDynamics d;
+DynamicsLeverJacobian dynamics_lever_jacobian(const Nominal& x, const ImuSample& imu) {
   const Terms T = terms(x, imu);
-  const DynamicsVec y = values(T);
-  const DynamicsJacobian J = jacobian(T, x.nav.C_t_s);
+  const Vec3 w_b = T.C_b_s * T.w_ts_s;
+  DynamicsLeverJacobian J = DynamicsLeverJacobian::Zero();
+  J.topRows<3>() = -skew(w_b) * skew(w_b);  // a_b = ... - [w]x [w]x l
+  return J;
+}
+
+namespace {
+/// Values and SDs from the values y, the Jacobian J over the covariance P's blocks and the sample's white noise.
+template <int K>
+VehicleDynamics finish(const DynamicsVec& y, const Eigen::Matrix<double, 6, K>& J,
+                       const Eigen::Matrix<double, K, K>& P, const DynamicsNoise& noise) {
+  VehicleDynamics d;
   // Only the variances are reported: diag(J P J^T), row by row (a coefficient-based product; Eigen's blocked GEMM
   // costs more than the whole rest of the function at this size).
-  const DynamicsJacobian JP = J.lazyProduct(P);
+  const Eigen::Matrix<double, 6, K> JP = J.lazyProduct(P);
   Eigen::Matrix<double, 6, 1> S = JP.cwiseProduct(J).rowwise().sum();
   // White sensor noise of this sample: acc noise enters as -C_b_s n_a (isotropic: C_b_s s^2 I C_s_b = s^2 I),
   // gyro noise as -(C_b_s n_g).z.
@@ -137,6 +154,22 @@ VehicleDynamics vehicle_dynamics(const Nominal& x, const DynamicsCov& P, const I
   d.bank_sd = sd(5);
   d.valid = y.allFinite() && S.allFinite();
   return d;
+}
+}  // namespace
+
+VehicleDynamics vehicle_dynamics(const Nominal& x, const DynamicsCov& P, const ImuSample& imu,
+                                 const DynamicsNoise& noise) {
+  const Terms T = terms(x, imu);
+  return finish<12>(values(T), jacobian(T, x.nav.C_t_s), P, noise);
+}
+
+VehicleDynamics vehicle_dynamics(const Nominal& x, const DynamicsCovLever& P, const ImuSample& imu,
+                                 const DynamicsNoise& noise) {
+  const Terms T = terms(x, imu);
+  Eigen::Matrix<double, 6, 15> J;
+  J.leftCols<12>() = jacobian(T, x.nav.C_t_s);
+  J.rightCols<3>() = dynamics_lever_jacobian(x, imu);
+  return finish<15>(values(T), J, P, noise);
 }
 
 }  // namespace phonenav

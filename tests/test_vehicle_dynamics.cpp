@@ -135,6 +135,46 @@ TEST(VehicleDynamics, JacobianMatchesRetraction) {
   }
 }
 
+// With a lever arm (the dynamics at the rear axle: less w x (w x l)) the centripetal term moves with the rate, so
+// the acceleration rows depend on the attitude and gyro-bias errors through it too; and d / d l_b is -[w]x [w]x.
+// At the random and hard cases, with a dashboard phone's lever arm and the rates well above a car's.
+TEST(VehicleDynamics, JacobianWithALeverArmMatchesRetraction) {
+  std::mt19937_64 rng(77);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (Case c : test_cases()) {
+    c.x.l_b = Vec3(2.5 * std::abs(u(rng)), 0.4 * u(rng), -0.8 * std::abs(u(rng)));
+    c.imu.omega_is_s += c.x.C_b_s.transpose() * Vec3(0.3 * u(rng), 0.3 * u(rng), 0.6 * u(rng));
+    const DynamicsJacobian Ja = dynamics_jacobian(c.x, c.imu);
+    const DynamicsJacobian Jn = numeric_jacobian(c, 1e-6);
+    for (int r = 0; r < 6; ++r) {
+      const double scale = std::max(1.0, Jn.row(r).cwiseAbs().maxCoeff());
+      EXPECT_LT((Ja.row(r) - Jn.row(r)).cwiseAbs().maxCoeff(), 2e-6 * scale)
+          << "row " << r << "\nanalytic " << Ja.row(r) << "\nnumeric  " << Jn.row(r);
+    }
+    const DynamicsLeverJacobian Jl = dynamics_lever_jacobian(c.x, c.imu);
+    for (int k = 0; k < 3; ++k) {
+      Nominal xp = c.x, xm = c.x;
+      xp.l_b(k) += 1e-4;
+      xm.l_b(k) -= 1e-4;
+      const DynamicsVec d = (dynamics_values(xp, c.imu) - dynamics_values(xm, c.imu)) / 2e-4;
+      EXPECT_LT((Jl.col(k) - d).cwiseAbs().maxCoeff(), 1e-8) << "column " << k;
+    }
+    // The lever arm's own uncertainty: with it zero the 15-block SDs are the 12-block ones; with 0.3 m on x and z
+    // the accelerations' SDs grow by what -[w]x [w]x carries.
+    std::mt19937_64 r2(5);
+    const DynamicsCov P = random_cov(r2);
+    DynamicsCovLever Pl = DynamicsCovLever::Zero();
+    Pl.topLeftCorner<12, 12>() = P;
+    const VehicleDynamics a = vehicle_dynamics(c.x, P, c.imu), b = vehicle_dynamics(c.x, Pl, c.imu);
+    EXPECT_NEAR(a.acc_lat_sd, b.acc_lat_sd, 1e-12);
+    Pl(12, 12) = Pl(14, 14) = 0.09;
+    const VehicleDynamics w = vehicle_dynamics(c.x, Pl, c.imu);
+    const Vec3 wl = Jl.topRows<3>().col(0), wz = Jl.topRows<3>().col(2);
+    EXPECT_NEAR(w.acc_lon_sd * w.acc_lon_sd, a.acc_lon_sd * a.acc_lon_sd + 0.09 * (wl(0) * wl(0) + wz(0) * wz(0)),
+                1e-12 + 1e-9 * w.acc_lon_sd * w.acc_lon_sd);
+  }
+}
+
 TEST(VehicleDynamics, JacobianStructure) {
   // The accelerometer bias enters as -C_b_s, the gyro bias only the yaw rate; the yaw rate's attitude term is the
   // tiny Earth/transport rate; grade and bank do not depend on the biases.

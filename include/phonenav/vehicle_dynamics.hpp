@@ -51,12 +51,23 @@ DynamicsNoise dynamics_noise(double acc_vrw, double gyro_arw, double imu_dt);
 /// The outputs at the nominal state x for the raw sample imu (phone frame, biases not removed).
 DynamicsVec dynamics_values(const Nominal& x, const ImuSample& imu);
 /// Their Jacobian w.r.t. the error-state blocks dpsi_ts, dpsi_sb, dba, dbg (velocity and position errors enter only
-/// through the Coriolis/transport terms, < 2e-4 (m/s^2)/(m/s); neglected).
+/// through the Coriolis/transport terms, < 2e-4 (m/s^2)/(m/s); neglected), the lever arm's centripetal term's
+/// dependence on the rate included.
 DynamicsJacobian dynamics_jacobian(const Nominal& x, const ImuSample& imu);
+
+/// d DynamicsVec / d l_b (the lever arm, b frame): -[w]x [w]x in the acceleration rows (the centripetal term).
+using DynamicsLeverJacobian = Eigen::Matrix<double, 6, 3>;
+DynamicsLeverJacobian dynamics_lever_jacobian(const Nominal& x, const ImuSample& imu);
+/// Covariance blocks dpsi_ts, dpsi_sb, dba, dbg and the lever arm l_b (b frame, m), 15 x 15: the lever-arm filter's
+/// (its rear-axle block's l_x and l_z; l_y's variance 0, as configured).
+using DynamicsCovLever = Eigen::Matrix<double, 15, 15>;
 
 /// Values and SDs: Cov = J P J^T + diag(acc_sd^2 (x3), gyro_sd^2, 0, 0). `imu` is the raw sample of the epoch
 /// (phone frame, biases not removed). With the default `noise` the SDs carry the state uncertainty only.
 VehicleDynamics vehicle_dynamics(const Nominal& x, const DynamicsCov& P, const ImuSample& imu,
+                                 const DynamicsNoise& noise = {});
+/// The same with the lever arm's uncertainty (the lever-arm filter): J = [dynamics_jacobian, dynamics_lever_jacobian].
+VehicleDynamics vehicle_dynamics(const Nominal& x, const DynamicsCovLever& P, const ImuSample& imu,
                                  const DynamicsNoise& noise = {});
 
 }  // namespace phonenav
