@@ -49,6 +49,19 @@ Eigen::Vector2d nhc_lever_J_lx(const Nominal& x, const Vec3& gyro_raw_s) {
   return {-w_b.z(), w_b.y()};  // rows y, z of -[omega]x e_x = -(0, omega_z, -omega_y)
 }
 
+namespace {
+// The 3x12 Jacobian of v_tp_b over (dv, dpsi_ts, dpsi_sb, dbg) (header), from the velocity and rates in s and the
+// products C_b_t [w_it]x and C_b_s [w_s]x (the rows of d omega_tb_b, which nhc_axle's slip term reuses).
+void reference_velocity_J(const Nominal& x, const Mat3& C_b_t, const Vec3& v_s, const Mat3& Cw_it, const Mat3& Cw_s,
+                          Eigen::Matrix<double, 3, 12>& J) {
+  const Mat3 Lx = skew(x.l_b);
+  J.block<3, 3>(0, 0) = C_b_t;
+  J.block<3, 3>(0, 3) = C_b_t * skew(x.nav.v_ts_t) - Lx * Cw_it;
+  J.block<3, 3>(0, 6) = x.C_b_s * skew(v_s) + Lx * Cw_s;
+  J.block<3, 3>(0, 9) = -Lx * x.C_b_s;
+}
+}  // namespace
+
 Vec3 reference_velocity_b(const Nominal& x, const Vec3& gyro_raw_s, Eigen::Matrix<double, 3, 12>* J) {
   const Mat3 C_s_t = x.nav.C_t_s.transpose();
   const Vec3 v_s = C_s_t * x.nav.v_ts_t;
@@ -58,11 +71,7 @@ Vec3 reference_velocity_b(const Nominal& x, const Vec3& gyro_raw_s, Eigen::Matri
   const Vec3 v_b = x.C_b_s * v_s - w_b.cross(x.l_b);
   if (J) {
     const Mat3 C_b_t = x.C_b_s * C_s_t;
-    const Mat3 Lx = skew(x.l_b);
-    J->block<3, 3>(0, 0) = C_b_t;
-    J->block<3, 3>(0, 3) = C_b_t * skew(x.nav.v_ts_t) - Lx * C_b_t * skew(w_it);
-    J->block<3, 3>(0, 6) = x.C_b_s * skew(v_s) + Lx * x.C_b_s * skew(w_s);
-    J->block<3, 3>(0, 9) = -Lx * x.C_b_s;
+    reference_velocity_J(x, C_b_t, v_s, C_b_t * skew(w_it), x.C_b_s * skew(w_s), *J);
   }
   return v_b;
 }
@@ -130,14 +139,10 @@ Linearization<2, 5> nhc_axle(const Nominal& x, const Vec3& gyro_raw_s, double si
   const Vec3 w_b = x.C_b_s * w_s;
   const Vec3 v_b = x.C_b_s * v_s - w_b.cross(x.l_b);
   const Mat3 C_b_t = x.C_b_s * C_s_t;
-  const Mat3 Lx = skew(x.l_b);
   // The 3x12 Jacobian of v_tp_b (reference_velocity_b) and the z row of d omega_tb_b (nhc_lever_slip).
-  Eigen::Matrix<double, 3, 12> J;
   const Mat3 Cw_it = C_b_t * skew(w_it), Cw_s = x.C_b_s * skew(w_s);
-  J.block<3, 3>(0, 0) = C_b_t;
-  J.block<3, 3>(0, 3) = C_b_t * skew(x.nav.v_ts_t) - Lx * Cw_it;
-  J.block<3, 3>(0, 6) = x.C_b_s * skew(v_s) + Lx * Cw_s;
-  J.block<3, 3>(0, 9) = -Lx * x.C_b_s;
+  Eigen::Matrix<double, 3, 12> J;
+  reference_velocity_J(x, C_b_t, v_s, Cw_it, Cw_s, J);
   Eigen::Matrix<double, 1, 12> dwz;
   dwz.segment<3>(0).setZero();
   dwz.segment<3>(3) = -Cw_it.row(2);
