@@ -81,25 +81,28 @@ void derive_outputs(const Nominal& x, const Eigen::Matrix<double, L::N, L::N>& P
     // C_b_s = C^_b_s Exp(-dpsi_sb) = Exp(-C^_b_s dpsi_sb) C^_b_s: left perturbation -C_b_s dpsi_sb in b.
     const Mat3 Jm = J_euler_psi_left(x.C_b_s) * x.C_b_s;
     e.mount_sd = (Jm * Pmm * Jm.transpose()).diagonal().cwiseMax(0.0).cwiseSqrt();
+    // The blocks the vehicle dynamics take (DynamicsCov's order) and, with the lever-arm layout, the rear-axle
+    // block's l_x and l_z as l_b's x and z (DynamicsCovLever's rows 12 and 14; l_y as configured, variance 0).
     const int idx[4] = {L::PSI, L::MNT, L::BA, L::BG};
+    int from[14], to[14], n = 0;
+    auto take = [&](int row, int at) {
+      from[n] = row;
+      to[n++] = at;
+    };
+    for (int a = 0; a < 4; ++a)
+      for (int k = 0; k < 3; ++k) take(idx[a] + k, 3 * a + k);
     if constexpr (L::has_axle) {
-      // The lever arm's l_x and l_z (the rear-axle block's first two) as l_b's x and z; l_y configured (0 variance).
-      DynamicsCovLever Pd = DynamicsCovLever::Zero();
-      int rows[14];
-      for (int a = 0; a < 4; ++a)
-        for (int k = 0; k < 3; ++k) rows[3 * a + k] = idx[a] + k;
-      rows[12] = L::AXL;
-      rows[13] = L::AXL + 1;
-      const int at[14] = {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 14};
-      for (int a = 0; a < 14; ++a)
-        for (int b = 0; b < 14; ++b) Pd(at[a], at[b]) = P(rows[a], rows[b]);
-      e.dyn = vehicle_dynamics(x, Pd, imu);
-    } else {
-      DynamicsCov Pd;
-      for (int a = 0; a < 4; ++a)
-        for (int b = 0; b < 4; ++b) Pd.template block<3, 3>(3 * a, 3 * b) = P.template block<3, 3>(idx[a], idx[b]);
-      e.dyn = vehicle_dynamics(x, Pd, imu);
+      take(L::AXL, 12);
+      take(L::AXL + 1, 14);
     }
+    auto dynamics = [&](auto Pd) {
+      Pd.setZero();
+      for (int a = 0; a < n; ++a)
+        for (int b = 0; b < n; ++b) Pd(to[a], to[b]) = P(from[a], from[b]);
+      return vehicle_dynamics(x, Pd, imu);
+    };
+    if constexpr (L::has_axle) e.dyn = dynamics(DynamicsCovLever());
+    else e.dyn = dynamics(DynamicsCov());
   } else {
     e.vehicle = Euler{kNaN, kNaN, kNaN};
     e.mount = Euler{kNaN, kNaN, kNaN};
@@ -125,21 +128,11 @@ int state_dim(const FilterConfig& c) {
 
 struct Navigator::Impl {
   explicit Impl(const FilterConfig& c) : cfg(c) {
-    switch (phonenav::state_dim(c)) {
-      case AlignedLayout::N: engine.template emplace<nav::Engine<AlignedLayout>>(c); break;
-      case StandardLayout::N: engine.template emplace<nav::Engine<StandardLayout>>(c); break;
-      default: engine.template emplace<nav::Engine<LeverLayout>>(c); break;
-    }
+    with_layout(c, [&](auto layout) { engine.template emplace<nav::Engine<decltype(layout)>>(c); });
   }
-  /// f(engine) on the engine of the configured layout.
+  /// f(engine) on the engine of the configured layout (Navigator's const members reach it through impl_ too).
   template <class F>
   decltype(auto) with(F&& f) {
-    if (auto* a = std::get_if<1>(&engine)) return f(*a);
-    if (auto* b = std::get_if<2>(&engine)) return f(*b);
-    return f(std::get<3>(engine));
-  }
-  template <class F>
-  decltype(auto) with(F&& f) const {
     if (auto* a = std::get_if<1>(&engine)) return f(*a);
     if (auto* b = std::get_if<2>(&engine)) return f(*b);
     return f(std::get<3>(engine));

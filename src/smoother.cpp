@@ -1146,14 +1146,10 @@ RunResult run_smoothed(const ImuReaderFactory& imu, const GnssSeries& gnss, cons
   const auto t1 = Clock::now();
   const double c1 = cpu_now();
   InputCheck check(opt.check);
-  const int dim = state_dim(rc);  // the layout the forward filter runs (navigator.hpp)
-  auto pass = [&](auto layout) {
-    using La = decltype(layout);
-    return recorded_pass<La>(imu, gnss, rc, opt, pre, recs, st, so.form, so.adjoint_max_sd, check);
-  };
-  NavSummary sum = dim == AlignedLayout::N    ? pass(AlignedLayout{})
-                   : dim == StandardLayout::N ? pass(StandardLayout{})
-                                              : pass(LeverLayout{});
+  // The layout the forward filter runs (navigator.hpp, with_layout).
+  NavSummary sum = with_layout(rc, [&](auto layout) {
+    return recorded_pass<decltype(layout)>(imu, gnss, rc, opt, pre, recs, st, so.form, so.adjoint_max_sd, check);
+  });
   take_input_checks(check, opt, out);
   st.forward_s = since(t1);
   st.forward_cpu_s = cpu_now() - c1;
@@ -1162,13 +1158,10 @@ RunResult run_smoothed(const ImuReaderFactory& imu, const GnssSeries& gnss, cons
   const auto t2 = Clock::now();
   const double c2 = cpu_now();
   const Unsmoothed skip(sum);
-  auto smooth = [&](auto layout) {
+  with_layout(rc, [&](auto layout) {
     using La = decltype(layout);
     backfill<La>(pre, rows, rc, so, backward<La>(recs, rows, rc, so, skip, st), st.rows);
-  };
-  if (dim == AlignedLayout::N) smooth(AlignedLayout{});
-  else if (dim == StandardLayout::N) smooth(StandardLayout{});
-  else smooth(LeverLayout{});
+  });
   st.backward_s = since(t2);
   st.backward_cpu_s = cpu_now() - c2;
   st.spilled_bytes = recs.spilled_bytes() + rows.spilled_bytes();

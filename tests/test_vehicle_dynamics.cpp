@@ -106,6 +106,18 @@ DynamicsJacobian numeric_jacobian(const Case& c, double eps) {
   return J;
 }
 
+// dynamics_jacobian against numeric_jacobian. The acc rows are in m/s^2 per rad or per m/s^2; the rows are scaled
+// alike, so one absolute tolerance per row.
+void expect_jacobian_matches_retraction(const Case& c) {
+  const DynamicsJacobian Ja = dynamics_jacobian(c.x, c.imu);
+  const DynamicsJacobian Jn = numeric_jacobian(c, 1e-6);
+  for (int r = 0; r < 6; ++r) {
+    const double scale = std::max(1.0, Jn.row(r).cwiseAbs().maxCoeff());
+    EXPECT_LT((Ja.row(r) - Jn.row(r)).cwiseAbs().maxCoeff(), 2e-6 * scale)
+        << "row " << r << "\nanalytic " << Ja.row(r) << "\nnumeric  " << Jn.row(r);
+  }
+}
+
 // A realistic covariance over dpsi_ts, dpsi_sb, dba, dbg with correlations.
 DynamicsCov random_cov(std::mt19937_64& rng) {
   std::normal_distribution<double> n(0, 1);
@@ -124,14 +136,7 @@ DynamicsCov random_cov(std::mt19937_64& rng) {
 
 TEST(VehicleDynamics, JacobianMatchesRetraction) {
   for (const Case& c : test_cases()) {
-    const DynamicsJacobian Ja = dynamics_jacobian(c.x, c.imu);
-    const DynamicsJacobian Jn = numeric_jacobian(c, 1e-6);
-    // acc rows in m/s^2 per rad or per m/s^2; the rows are scaled alike, so one absolute tolerance per row.
-    for (int r = 0; r < 6; ++r) {
-      const double scale = std::max(1.0, Jn.row(r).cwiseAbs().maxCoeff());
-      EXPECT_LT((Ja.row(r) - Jn.row(r)).cwiseAbs().maxCoeff(), 2e-6 * scale)
-          << "row " << r << "\nanalytic " << Ja.row(r) << "\nnumeric  " << Jn.row(r);
-    }
+    expect_jacobian_matches_retraction(c);
   }
 }
 
@@ -144,13 +149,7 @@ TEST(VehicleDynamics, JacobianWithALeverArmMatchesRetraction) {
   for (Case c : test_cases()) {
     c.x.l_b = Vec3(2.5 * std::abs(u(rng)), 0.4 * u(rng), -0.8 * std::abs(u(rng)));
     c.imu.omega_is_s += c.x.C_b_s.transpose() * Vec3(0.3 * u(rng), 0.3 * u(rng), 0.6 * u(rng));
-    const DynamicsJacobian Ja = dynamics_jacobian(c.x, c.imu);
-    const DynamicsJacobian Jn = numeric_jacobian(c, 1e-6);
-    for (int r = 0; r < 6; ++r) {
-      const double scale = std::max(1.0, Jn.row(r).cwiseAbs().maxCoeff());
-      EXPECT_LT((Ja.row(r) - Jn.row(r)).cwiseAbs().maxCoeff(), 2e-6 * scale)
-          << "row " << r << "\nanalytic " << Ja.row(r) << "\nnumeric  " << Jn.row(r);
-    }
+    expect_jacobian_matches_retraction(c);
     const DynamicsLeverJacobian Jl = dynamics_lever_jacobian(c.x, c.imu);
     for (int k = 0; k < 3; ++k) {
       Nominal xp = c.x, xm = c.x;

@@ -27,6 +27,7 @@ import datetime
 import json
 import math
 import os
+import statistics
 import subprocess
 import sys
 
@@ -81,6 +82,12 @@ def g(j, *keys):
             return None
         j = j[k]
     return j
+
+
+def run_yaws(j):
+    """The runs' vehicle yaw RMSEs after the settle time (montecarlo results.json per_run)."""
+    return [r["vehicle_rmse_after_settle_deg"]["yaw"] for r in (j or {}).get("per_run", [])
+            if r.get("vehicle_rmse_after_settle_deg", {}).get("yaw") is not None]
 
 
 def lscpu(indir):
@@ -351,10 +358,9 @@ def main():
           f"{f2(g(rsim, 'mount_final_error_deg', 'max'))} deg; median convergence "
           f"{f2(g(rsim, 'convergence', 'median_s'), 1)} s; failed runs {g(rsim, 'failed', 'count')}"
           + (f" (seeds {g(rsim, 'failed', 'seeds')})" if g(rsim, 'failed', 'count') else "") + ".")
-        yaws = sorted(r["vehicle_rmse_after_settle_deg"]["yaw"] for r in j.get("per_run", [])
-                      if r.get("vehicle_rmse_after_settle_deg", {}).get("yaw") is not None)
+        yaws = run_yaws(j)
         if yaws:
-            med = yaws[len(yaws) // 2] if len(yaws) % 2 else 0.5 * (yaws[len(yaws) // 2 - 1] + yaws[len(yaws) // 2])
+            med = statistics.median(yaws)
             w(f"Per run, vehicle yaw RMSE {st}: median {f2(med)} deg, {sum(y > 5.0 for y in yaws)} of "
               f"{len(yaws)} runs above 5 deg.")
         per = j.get("per_run", [])
@@ -389,9 +395,8 @@ def main():
             la = g(j, "results", "lever_arm")
             if not la:
                 continue
-            yaws = sorted(r["vehicle_rmse_after_settle_deg"]["yaw"] for r in j.get("per_run", [])
-                          if r.get("vehicle_rmse_after_settle_deg", {}).get("yaw") is not None)
-            med = (yaws[len(yaws) // 2] if len(yaws) % 2 else 0.5 * (yaws[len(yaws) // 2 - 1] + yaws[len(yaws) // 2])) if yaws else None
+            yaws = run_yaws(j)
+            med = statistics.median(yaws) if yaws else None
             nees = g(j, "results", "nees_vehicle_attitude")
             band = nees.get("band95_of_run_mean") if nees else None
             w(f"| {name} | {la['runs']} | {la['x_within_0_3_m']} of {la['runs']} | {f2(la['x_median_abs_error_m'])} / "

@@ -209,6 +209,16 @@ TimeOffsetOptions time_offset_options(const FilterConfig& c);
 /// The error-state dimension of the filter a configuration runs: 15 (standard), 18 (aligned), 21 (aligned with the
 /// rear-axle block, pseudo.estimate_lever_arm: error_state.hpp LeverLayout).
 int state_dim(const FilterConfig& c);
+/// f(L{}) for the layout L of that filter (AlignedLayout, StandardLayout or LeverLayout): the one place a caller
+/// (the navigator, the smoother) turns a configuration into its layout type.
+template <class F>
+decltype(auto) with_layout(const FilterConfig& c, F&& f) {
+  switch (state_dim(c)) {
+    case AlignedLayout::N: return f(AlignedLayout{});
+    case StandardLayout::N: return f(StandardLayout{});
+    default: return f(LeverLayout{});
+  }
+}
 
 /// An epoch's derived outputs from a nominal state, its covariance (error state of the layout, N = 18 aligned,
 /// 15 standard or 21 with the rear-axle block) and the epoch's raw IMU sample: x, imu, Euler angles, SDs, the eq. 17 vehicle-attitude covariance

@@ -34,6 +34,56 @@ Vec3 omega_ts_s(const Nominal& x, const Vec3& gyro_raw_s, Vec3& w_it_t) {
   w_it_t = earth::omega_ie_t(x.nav.lat) + earth::omega_et_t(x.nav.lat, x.nav.h, x.nav.v_ts_t, R);
   return gyro_raw_s - x.b_g - x.nav.C_t_s.transpose() * w_it_t;
 }
+
+// The rates and velocities the NHC at the reference point is made of (header), formed once per model. (The
+// predictions, nhc_lever_J_lx and nhc_slip_J_k keep their own lines: the default filter's consider noise reads the
+// last two, and forming them from this struct moved its outputs' last bits.)
+struct AxleKinematics {
+  Mat3 C_s_t;
+  Vec3 w_it, w_s, w_b;  // omega_it_t; omega^_s; omega_tb_b = C_b_s omega^_s
+  Vec3 v_s, v_b;        // C_s_t v_ts_t; v_tp_b = C_b_s v_s - omega_tb_b x l_b
+};
+AxleKinematics axle_kinematics(const Nominal& x, const Vec3& gyro_raw_s) {
+  AxleKinematics k;
+  k.w_s = omega_ts_s(x, gyro_raw_s, k.w_it);
+  k.w_b = x.C_b_s * k.w_s;
+  k.C_s_t = x.nav.C_t_s.transpose();
+  k.v_s = k.C_s_t * x.nav.v_ts_t;
+  k.v_b = x.C_b_s * k.v_s - k.w_b.cross(x.l_b);
+  return k;
+}
+
+// The 3x12 Jacobian of v_tp_b over (dv, dpsi_ts, dpsi_sb, dbg) (header), from the velocity in s and the products
+// C_b_t [w_it]x and C_b_s [w_s]x (the rows of d omega_tb_b, which the slip term reuses).
+void reference_velocity_J(const Nominal& x, const Mat3& C_b_t, const Vec3& v_s, const Mat3& Cw_it, const Mat3& Cw_s,
+                          Eigen::Matrix<double, 3, 12>& J) {
+  const Mat3 Lx = skew(x.l_b);
+  J.block<3, 3>(0, 0) = C_b_t;
+  J.block<3, 3>(0, 3) = C_b_t * skew(x.nav.v_ts_t) - Lx * Cw_it;
+  J.block<3, 3>(0, 6) = x.C_b_s * skew(v_s) + Lx * Cw_s;
+  J.block<3, 3>(0, 9) = -Lx * x.C_b_s;
+}
+
+// nhc_lever_slip at the slip k from the kinematics kk (also nhc_axle's first four blocks).
+Linearization<2, 4> lever_slip(const Nominal& x, const AxleKinematics& kk, double k, double sigma_mps) {
+  Linearization<2, 4> m;
+  m.blocks = {Block::Vel, Block::PsiTs, Block::PsiSb, Block::Bg};
+  const Mat3 C_b_t = x.C_b_s * kk.C_s_t;
+  const Mat3 Cw_it = C_b_t * skew(kk.w_it), Cw_s = x.C_b_s * skew(kk.w_s);
+  Eigen::Matrix<double, 3, 12> J;
+  reference_velocity_J(x, C_b_t, kk.v_s, Cw_it, Cw_s, J);
+  // d omega_tb_b = -C^_b_t [omega_it]x dpsi_ts + C^_b_s [omega^_s]x dpsi_sb - C^_b_s dbg (header); its z row.
+  Eigen::Matrix<double, 1, 12> dwz = Eigen::Matrix<double, 1, 12>::Zero();
+  dwz.segment<3>(3) = -Cw_it.row(2);
+  dwz.segment<3>(6) = Cw_s.row(2);
+  dwz.segment<3>(9) = -x.C_b_s.row(2);
+  const double vx = kk.v_b.x(), wz = kk.w_b.z();
+  m.H = J.bottomRows<2>();
+  m.H.row(0) += k * (2.0 * vx * wz * J.row(0) + vx * vx * dwz);
+  m.r = -Eigen::Vector2d(kk.v_b.y() + k * vx * vx * wz, kk.v_b.z());
+  m.R = Eigen::Matrix2d::Identity() * (sigma_mps * sigma_mps);
+  return m;
+}
 }  // namespace
 
 Eigen::Vector2d nhc_lever_predict(const Nominal& x, const Vec3& gyro_raw_s) {
@@ -49,31 +99,13 @@ Eigen::Vector2d nhc_lever_J_lx(const Nominal& x, const Vec3& gyro_raw_s) {
   return {-w_b.z(), w_b.y()};  // rows y, z of -[omega]x e_x = -(0, omega_z, -omega_y)
 }
 
-namespace {
-// The 3x12 Jacobian of v_tp_b over (dv, dpsi_ts, dpsi_sb, dbg) (header), from the velocity and rates in s and the
-// products C_b_t [w_it]x and C_b_s [w_s]x (the rows of d omega_tb_b, which nhc_axle's slip term reuses).
-void reference_velocity_J(const Nominal& x, const Mat3& C_b_t, const Vec3& v_s, const Mat3& Cw_it, const Mat3& Cw_s,
-                          Eigen::Matrix<double, 3, 12>& J) {
-  const Mat3 Lx = skew(x.l_b);
-  J.block<3, 3>(0, 0) = C_b_t;
-  J.block<3, 3>(0, 3) = C_b_t * skew(x.nav.v_ts_t) - Lx * Cw_it;
-  J.block<3, 3>(0, 6) = x.C_b_s * skew(v_s) + Lx * Cw_s;
-  J.block<3, 3>(0, 9) = -Lx * x.C_b_s;
-}
-}  // namespace
-
 Vec3 reference_velocity_b(const Nominal& x, const Vec3& gyro_raw_s, Eigen::Matrix<double, 3, 12>* J) {
-  const Mat3 C_s_t = x.nav.C_t_s.transpose();
-  const Vec3 v_s = C_s_t * x.nav.v_ts_t;
-  Vec3 w_it;
-  const Vec3 w_s = omega_ts_s(x, gyro_raw_s, w_it);
-  const Vec3 w_b = x.C_b_s * w_s;
-  const Vec3 v_b = x.C_b_s * v_s - w_b.cross(x.l_b);
+  const AxleKinematics kk = axle_kinematics(x, gyro_raw_s);
   if (J) {
-    const Mat3 C_b_t = x.C_b_s * C_s_t;
-    reference_velocity_J(x, C_b_t, v_s, C_b_t * skew(w_it), x.C_b_s * skew(w_s), *J);
+    const Mat3 C_b_t = x.C_b_s * kk.C_s_t;
+    reference_velocity_J(x, C_b_t, kk.v_s, C_b_t * skew(kk.w_it), x.C_b_s * skew(kk.w_s), *J);
   }
-  return v_b;
+  return kk.v_b;
 }
 
 Linearization<2, 4> nhc_lever(const Nominal& x, const Vec3& gyro_raw_s, double sigma_mps) {
@@ -102,25 +134,7 @@ Eigen::Vector2d nhc_slip_J_k(const Nominal& x, const Vec3& gyro_raw_s) {
 }
 
 Linearization<2, 4> nhc_lever_slip(const Nominal& x, const Vec3& gyro_raw_s, double k, double sigma_mps) {
-  Linearization<2, 4> m;
-  m.blocks = {Block::Vel, Block::PsiTs, Block::PsiSb, Block::Bg};
-  Eigen::Matrix<double, 3, 12> J;
-  const Vec3 v_b = reference_velocity_b(x, gyro_raw_s, &J);
-  Vec3 w_it;
-  const Vec3 w_s = omega_ts_s(x, gyro_raw_s, w_it);
-  const Vec3 w_b = x.C_b_s * w_s;
-  // d omega_tb_b = -C^_b_t [omega_it]x dpsi_ts + C^_b_s [omega^_s]x dpsi_sb - C^_b_s dbg (header); its z row.
-  const Mat3 C_b_t = x.C_b_s * x.nav.C_t_s.transpose();
-  Eigen::Matrix<double, 1, 12> dwz = Eigen::Matrix<double, 1, 12>::Zero();
-  dwz.segment<3>(3) = -(C_b_t * skew(w_it)).row(2);
-  dwz.segment<3>(6) = (x.C_b_s * skew(w_s)).row(2);
-  dwz.segment<3>(9) = -x.C_b_s.row(2);
-  const double vx = v_b.x(), wz = w_b.z();
-  m.H = J.bottomRows<2>();
-  m.H.row(0) += k * (2.0 * vx * wz * J.row(0) + vx * vx * dwz);
-  m.r = -Eigen::Vector2d(v_b.y() + k * vx * vx * wz, v_b.z());
-  m.R = Eigen::Matrix2d::Identity() * (sigma_mps * sigma_mps);
-  return m;
+  return lever_slip(x, axle_kinematics(x, gyro_raw_s), k, sigma_mps);
 }
 
 Eigen::Vector2d nhc_axle_predict(const Nominal& x, const Vec3& gyro_raw_s) {
@@ -128,36 +142,21 @@ Eigen::Vector2d nhc_axle_predict(const Nominal& x, const Vec3& gyro_raw_s) {
 }
 
 Linearization<2, 5> nhc_axle(const Nominal& x, const Vec3& gyro_raw_s, double sigma_mps) {
-  // nhc_lever_slip's rows and blocks at k = x.slip_k, written out so that the rates are formed once (this runs at
-  // the pseudo-observation rate on every filter of the default configuration).
+  // nhc_lever_slip at k = x.slip_k and the rear-axle block's columns, from one set of rates (this runs at the
+  // pseudo-observation rate on every filter of the lever-arm layout).
+  const AxleKinematics kk = axle_kinematics(x, gyro_raw_s);
+  const Linearization<2, 4> a = lever_slip(x, kk, x.slip_k, sigma_mps);
   Linearization<2, 5> m;
   m.blocks = {Block::Vel, Block::PsiTs, Block::PsiSb, Block::Bg, Block::Axle};
-  const Mat3 C_s_t = x.nav.C_t_s.transpose();
-  const Vec3 v_s = C_s_t * x.nav.v_ts_t;
-  Vec3 w_it;
-  const Vec3 w_s = omega_ts_s(x, gyro_raw_s, w_it);
-  const Vec3 w_b = x.C_b_s * w_s;
-  const Vec3 v_b = x.C_b_s * v_s - w_b.cross(x.l_b);
-  const Mat3 C_b_t = x.C_b_s * C_s_t;
-  // The 3x12 Jacobian of v_tp_b (reference_velocity_b) and the z row of d omega_tb_b (nhc_lever_slip).
-  const Mat3 Cw_it = C_b_t * skew(w_it), Cw_s = x.C_b_s * skew(w_s);
-  Eigen::Matrix<double, 3, 12> J;
-  reference_velocity_J(x, C_b_t, v_s, Cw_it, Cw_s, J);
-  Eigen::Matrix<double, 1, 12> dwz;
-  dwz.segment<3>(0).setZero();
-  dwz.segment<3>(3) = -Cw_it.row(2);
-  dwz.segment<3>(6) = Cw_s.row(2);
-  dwz.segment<3>(9) = -x.C_b_s.row(2);
-  const double k = x.slip_k, vx = v_b.x(), wz = w_b.z();
-  m.H.leftCols<12>() = J.bottomRows<2>();
-  m.H.block<1, 12>(0, 0) += k * (2.0 * vx * wz * J.row(0) + vx * vx * dwz);
+  m.H.leftCols<12>() = a.H;
+  m.r = a.r;
+  m.R = a.R;
+  const double k = x.slip_k, vx = kk.v_b.x(), wz = kk.w_b.z();
   // d v_tp_b / d l_b = -[omega_tb_b]x: its x column (0, -w_z, w_y), its z column (-w_y, w_x, 0); the slip term
   // k v_x^2 w_z of row y adds 2 k v_x w_z d v_x.
-  m.H.col(12) << -wz, w_b.y();
-  m.H.col(13) << w_b.x() - 2.0 * k * vx * wz * w_b.y(), 0.0;
+  m.H.col(12) << -wz, kk.w_b.y();
+  m.H.col(13) << kk.w_b.x() - 2.0 * k * vx * wz * kk.w_b.y(), 0.0;
   m.H.col(14) << vx * vx * wz, 0.0;
-  m.r = -Eigen::Vector2d(v_b.y() + k * vx * vx * wz, v_b.z());
-  m.R = Eigen::Matrix2d::Identity() * (sigma_mps * sigma_mps);
   return m;
 }
 

@@ -627,13 +627,11 @@ MonteCarloResult run_montecarlo(const TrialSource& source, int runs, const Filte
     }
     if (!ae.empty()) {
       const std::size_t n = ae.size();
-      std::sort(ae.begin(), ae.end());
-      const double median = n % 2 ? ae[n / 2] : 0.5 * (ae[n / 2 - 1] + ae[n / 2]);
       j["results"]["lever_arm"] = {
           {"runs", n},
           {"x_within_0_3_m", std::count_if(ae.begin(), ae.end(), [](double a) { return a <= 0.3; })},
-          {"x_median_abs_error_m", median},
-          {"x_max_abs_error_m", ae.back()},
+          {"x_median_abs_error_m", quantile(ae, 0.5)},
+          {"x_max_abs_error_m", quantile(ae, 1.0)},
           {"x_mean_error_m", sum_e / n},
           {"x_z_rms", std::sqrt(z2 / n)},
           {"side_slip_z_rms", nk > 0 ? json(std::sqrt(zk2 / nk)) : json(nullptr)},
